@@ -1,0 +1,66 @@
+"""``atm-dnf`` command line: dispatch to one module per subcommand.
+
+Each subcommand module in :data:`COMMAND_MODULES` provides
+``add_parser(subparsers)`` and ``execute(args) -> int``. Exit codes: 0 ok,
+2 invalid input (one line per problem on stderr, no traceback), 3 a run
+failed while simulating (the run folder says why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from atm_dnf.errors import InputError
+
+EXIT_OK = 0
+EXIT_INPUT = 2
+EXIT_RUN_FAILED = 3
+
+COMMAND_MODULES = (
+    "atm_dnf.cli.validate",
+    "atm_dnf.cli.run",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"atm-dnf: {message} (see atm-dnf --help)\n")
+        raise SystemExit(EXIT_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser with every subcommand registered."""
+    parser = _Parser(
+        prog="atm-dnf",
+        description="Decentralised conflict resolution with Dipolar Navigation Functions.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``atm-dnf`` and ``python -m atm_dnf``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.execute(args)
+    except InputError as err:
+        for line in err.problems:
+            sys.stderr.write(line + "\n")
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        sys.stderr.write("atm-dnf: interrupted\n")
+        return 130
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

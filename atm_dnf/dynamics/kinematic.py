@@ -1,0 +1,54 @@
+"""The paper's kinematic model, eq. (1), vectorised over N agents.
+
+    d/dt position = u * J(elevation, azimuth),   d/dt (bank, elevation, azimuth) = omega
+
+Integration scheme: the commands are a zero-order hold between planner ticks
+(the control law is discontinuous, through sgn(P_i), so it is sampled, never
+evaluated inside an integrator stage). With (u, omega) constant over a step the
+angles are exactly linear in time, and the position is the integral of the
+smooth function u * J(angles(t)); it is integrated with Simpson's rule, which
+is what classical RK4 reduces to for a right-hand side depending on time
+only (local error O(dt^5)). No adaptive solver is used: a step-size controller
+would chase the discontinuities of the law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from atm_dnf.dynamics.base import FlightModel
+from atm_dnf.state import AZIMUTH, ELEVATION, Commands, FleetState, forward_unit_vector, wrap_angle
+
+
+class KinematicModel(FlightModel):
+    """Extended 3D unicycle of eq. (1).
+
+    Inactive agents (``state.active`` False) do not move. Azimuth is kept
+    wrapped to (-pi, pi]; elevation is not wrapped (it stays within +-pi/2
+    for every command the planner issues; the envelope clips it in flyable
+    mode).
+    """
+
+    def _reset(self, initial: FleetState) -> FleetState:
+        return initial
+
+    def _advance(self, commands: Commands, dt_s: float) -> FleetState:
+        state = self.state
+        u = np.where(state.active, commands.u_mps, 0.0)
+        omega = np.where(state.active[:, None], commands.omega_radps, 0.0)
+        angles0 = state.orientation_rad
+        angles_mid = angles0 + 0.5 * dt_s * omega
+        angles1 = angles0 + dt_s * omega
+        j0 = forward_unit_vector(angles0[:, ELEVATION], angles0[:, AZIMUTH])
+        jm = forward_unit_vector(angles_mid[:, ELEVATION], angles_mid[:, AZIMUTH])
+        j1 = forward_unit_vector(angles1[:, ELEVATION], angles1[:, AZIMUTH])
+        displacement = (dt_s / 6.0) * u[:, None] * (j0 + 4.0 * jm + j1)
+        orientation = angles1.copy()
+        orientation[:, AZIMUTH] = wrap_angle(orientation[:, AZIMUTH])
+        orientation[:, 0] = wrap_angle(orientation[:, 0])
+        return FleetState(
+            position_m=state.position_m + displacement,
+            orientation_rad=orientation,
+            speed_mps=u.astype(float),
+            active=state.active.copy(),
+        )

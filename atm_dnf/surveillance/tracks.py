@@ -1,0 +1,178 @@
+"""Track tables (what each aircraft knows of the others) and the Surveillance interface.
+
+A :class:`TrackTable` row ``i`` is everything agent ``i`` has received of every
+other agent ``j``; the planner sees nothing else of the others. Missing or
+stale tracks have ``valid[i, j] = False`` and behave as neighbours beyond the
+sensing radius, so arrays keep fixed shapes. The diagonal is never valid.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from atm_dnf.state import BoolArray, FleetState, FloatArray, check_shape
+
+
+@dataclass(frozen=True)
+class TrackTable:
+    """What every receiver knows of every sender at one instant.
+
+    Attributes
+    ----------
+    position_m : ndarray, shape (N, N, 3)
+        ``[i, j]`` = position of j as known to i, NED [m].
+    orientation_rad : ndarray, shape (N, N, 3)
+        (bank, elevation, azimuth) of j as known to i [rad]. Elevation and
+        azimuth are those of j's velocity vector, so that
+        ``speed * J(elevation, azimuth)`` is j's velocity.
+    speed_mps : ndarray, shape (N, N)
+        Speed of j along that direction [m/s].
+    radius_m : ndarray, shape (N, N)
+        Protected radius of j [m] (public registry data, like the aircraft type).
+    age_s : ndarray, shape (N, N)
+        Age of the newest information on j at i [s].
+    valid : ndarray of bool, shape (N, N)
+        Whether i has a usable track of j.
+    """
+
+    position_m: FloatArray
+    orientation_rad: FloatArray
+    speed_mps: FloatArray
+    radius_m: FloatArray
+    age_s: FloatArray
+    valid: BoolArray
+
+    def __post_init__(self) -> None:
+        n = self.valid.shape[0]
+        check_shape("position_m", self.position_m, (n, n, 3))
+        check_shape("orientation_rad", self.orientation_rad, (n, n, 3))
+        check_shape("speed_mps", self.speed_mps, (n, n))
+        check_shape("radius_m", self.radius_m, (n, n))
+        check_shape("age_s", self.age_s, (n, n))
+        check_shape("valid", self.valid, (n, n))
+
+    @property
+    def n_agents(self) -> int:
+        """Number of aircraft N."""
+        return int(self.valid.shape[0])
+
+    @staticmethod
+    def from_truth(truth: FleetState, radius_m: FloatArray) -> TrackTable:
+        """Perfect, zero-age tracks of every active aircraft (``ideal`` surveillance).
+
+        Parameters
+        ----------
+        truth : FleetState
+            True state, N aircraft.
+        radius_m : ndarray, shape (N,)
+            Protected radii [m].
+        """
+        n = truth.n_agents
+        valid = np.broadcast_to(truth.active[None, :] & truth.active[:, None], (n, n)).copy()
+        np.fill_diagonal(valid, False)
+        return TrackTable(
+            position_m=np.broadcast_to(truth.position_m[None, :, :], (n, n, 3)).copy(),
+            orientation_rad=np.broadcast_to(truth.orientation_rad[None, :, :], (n, n, 3)).copy(),
+            speed_mps=np.broadcast_to(truth.speed_mps[None, :], (n, n)).copy(),
+            radius_m=np.broadcast_to(np.asarray(radius_m, dtype=float)[None, :], (n, n)).copy(),
+            age_s=np.zeros((n, n)),
+            valid=valid,
+        )
+
+
+@dataclass
+class LinkStatistics:
+    """Message counts of one receiving aircraft (MAVLink surveillance).
+
+    All counts are of packets addressed to / received by this aircraft,
+    except ``sent`` (broadcasts by this aircraft).
+    """
+
+    sent: int = 0
+    delivered: int = 0
+    dropped: int = 0
+    rejected: int = 0
+    track_age_sum_s: float = 0.0
+    track_age_samples: int = 0
+
+    @property
+    def mean_track_age_s(self) -> float:
+        """Mean age of valid tracks at the planner ticks [s] (NaN if none)."""
+        if self.track_age_samples == 0:
+            return float("nan")
+        return self.track_age_sum_s / self.track_age_samples
+
+
+@dataclass(frozen=True)
+class SurveillanceEvent:
+    """Something a study should know about (a rejected forgery, a lost link...)."""
+
+    t_s: float
+    agent: int
+    kind: str
+    detail: str
+
+
+class Surveillance(ABC):
+    """Carries the true state of every aircraft to every other aircraft.
+
+    The simulation calls :meth:`update` on every physics tick with the truth
+    (the implementation decides when a broadcast is due) and
+    :meth:`tracks` on every planner tick.
+    """
+
+    @abstractmethod
+    def reset(self, truth: FleetState, t_s: float) -> None:
+        """Start a run with the fleet at ``truth`` at time ``t_s`` [s]."""
+
+    @abstractmethod
+    def update(self, tick: int, t_s: float, truth: FleetState) -> None:
+        """Observe the truth at physics tick ``tick`` (time ``t_s`` [s])."""
+
+    @abstractmethod
+    def tracks(self, t_s: float) -> TrackTable:
+        """The track table at time ``t_s`` [s] (dead-reckoned if configured)."""
+
+    def statistics(self) -> list[LinkStatistics]:
+        """Per-aircraft message statistics; empty for ``ideal``."""
+        return []
+
+    def drain_events(self) -> list[SurveillanceEvent]:
+        """Events since the last call (and forget them)."""
+        return []
+
+    def close(self) -> None:
+        """Release sockets and files; the default does nothing."""
+
+
+@dataclass
+class IdealSurveillance(Surveillance):
+    """Tracks equal the truth at every planner tick: no quantisation, no delay.
+
+    Parameters
+    ----------
+    radius_m : ndarray, shape (N,)
+        Protected radii of the aircraft [m].
+    """
+
+    radius_m: FloatArray
+    _truth: FleetState | None = field(default=None, init=False, repr=False)
+
+    def reset(self, truth: FleetState, t_s: float) -> None:
+        self._truth = truth
+
+    def update(self, tick: int, t_s: float, truth: FleetState) -> None:
+        self._truth = truth
+
+    def tracks(self, t_s: float) -> TrackTable:
+        if self._truth is None:
+            raise RuntimeError("IdealSurveillance.reset() must be called first")
+        return TrackTable.from_truth(self._truth, self.radius_m)
+
+    def describe(self) -> dict[str, Any]:
+        """Settings for the run manifest."""
+        return {"kind": "ideal"}
