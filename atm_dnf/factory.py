@@ -10,6 +10,7 @@ import numpy as np
 
 from atm_dnf.dynamics.base import FlightModel
 from atm_dnf.dynamics.kinematic import KinematicModel
+from atm_dnf.observation import Planner
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import Envelope
 from atm_dnf.surveillance.tracks import IdealSurveillance, Surveillance
@@ -52,3 +53,17 @@ def make_surveillance(scenario: Scenario) -> Surveillance:
 
         return MavlinkSurveillance.from_scenario(scenario)
     raise ValueError(f"unknown surveillance kind {kind!r}")
+
+
+def make_planner(scenario: Scenario) -> Planner:
+    """The resolver named by ``scenario.planner.resolver``."""
+    resolver = scenario.planner.resolver
+    if resolver == "dnf":
+        from atm_dnf.dnf.planner import DNFPlanner
+
+        return DNFPlanner.from_scenario(scenario)
+    if resolver in ("none", "mvp"):
+        from atm_dnf.baselines import make_baseline_planner
+
+        return make_baseline_planner(scenario)
+    raise ValueError(f"unknown resolver {resolver!r}")

@@ -48,6 +48,7 @@ class PlannerParams:
     See ``docs/dnf-math.md`` for the meaning of every symbol.
     """
 
+    resolver: str = "dnf"  # "dnf" | "none" (straight to goal) | "mvp" (Modified Voltage Potential)
     collision_form: str = "product"  # "product" | "relations"
     k: float = 2.0
     eps_nh: float = 0.05
