@@ -75,16 +75,18 @@ def _check_rates(sim: Any, surv: Any, problems: Problems) -> None:
         return
     model = _get(SimulationSettings, sim, "model")
     mavlink = _get(SurveillanceSettings, surv, "kind") == "mavlink"
+    # A rate is checked where it is used: the autopilot flies JSBSim only, broadcasts
+    # exist with MAVLink surveillance only (so a written-out default never fails).
     rates: list[tuple[Any, str, str, bool]] = [
         (sim, "planner_hz", "simulation", True),
         (sim, "log_hz", "simulation", True),
-        (sim, "autopilot_hz", "simulation", model == "jsbsim" or _given(sim, "autopilot_hz")),
-        (surv, "rate_hz", "surveillance", mavlink or _given(surv, "rate_hz")),
+        (sim, "autopilot_hz", "simulation", model == "jsbsim"),
+        (surv, "rate_hz", "surveillance", mavlink),
     ]
     intruders = _get(SurveillanceSettings, surv, "intruders")
     if intruders is not INVALID:
         for i, item in enumerate(intruders):
-            rates.append((item, "rate_hz", f"surveillance.intruders[{i}]", True))
+            rates.append((item, "rate_hz", f"surveillance.intruders[{i}]", mavlink))
     for table, name, prefix, active in rates:
         if not active or table is INVALID:
             continue
