@@ -218,7 +218,7 @@ UNCONSTRAINED = {
     (Scenario, "world"), (Scenario, "simulation"), (Scenario, "planner"),
     (Scenario, "surveillance"), (Scenario, "agents"), (Scenario, "description"),
     (Scenario, "source"), (World, "origin_alt_m"),
-    (SimulationSettings, "stop_when_all_arrived"),
+    (SimulationSettings, "stop_when_all_arrived"), (PlannerParams, "mvp_vertical"),
     (SurveillanceSettings, "burst"), (SurveillanceSettings, "dead_reckoning"),
     (SurveillanceSettings, "signing"), (SurveillanceSettings, "key_passphrase"),
     (SurveillanceSettings, "intruders"), (IntruderSpec, "position_m"),

@@ -193,16 +193,19 @@ def _profile_loader() -> Callable[[Path], object] | None:
 
 
 def _check_aircraft(agents: list[Any], problems: Problems) -> None:
-    """Every named profile exists as ``aircraft_dir()/<name>.toml`` (and is valid)."""
+    """Every named profile exists as ``aircraft_dir()/<name>.toml`` (and is valid).
+
+    A missing profile is reported at every agent naming it; the problems of an
+    existing but invalid profile are reported once, at the first agent naming it.
+    """
     folder = aircraft_dir()
-    checked: set[str] = set()
+    known = sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
+    loaded: set[str] = set()
     for i, agent in enumerate(agents):
         name = _get(AgentSpec, agent, "aircraft")
-        if name in (INVALID, None) or name in checked:
+        if name in (INVALID, None):
             continue
-        checked.add(name)
         key = f"agents[{i}].aircraft"
-        known = sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
         path = folder / f"{name}.toml"
         if not _AIRCRAFT_NAME.fullmatch(name) or not path.is_file():
             if known:
@@ -212,8 +215,9 @@ def _check_aircraft(agents: list[Any], problems: Problems) -> None:
             problems.add(key, expected, show(name))
             continue
         load_profile = _profile_loader()
-        if load_profile is None:
+        if load_profile is None or name in loaded:
             continue
+        loaded.add(name)
         try:
             load_profile(path)
         except InputError as err:

@@ -120,6 +120,12 @@ RULES: dict[type, dict[str, Rule]] = {
         "u_bound": _POSITIVE,
         "capture_radius_m": _POSITIVE,
         "capture_heading_deg": Rule(low=0, low_open=True, high=180),
+        "cruise_speed": _POSITIVE,
+        "approach_gain_hz": _POSITIVE,
+        "mvp_lookahead_s": _POSITIVE,
+        "mvp_resolution_factor": _POSITIVE,
+        "mvp_rpz_m": _POSITIVE,
+        "mvp_hpz_m": _POSITIVE,
     },
     SurveillanceSettings: {
         "kind": _enum("ideal", "mavlink"),
