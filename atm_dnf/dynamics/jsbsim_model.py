@@ -1,0 +1,422 @@
+"""N JSBSim 6-DOF aircraft, each flown by an autopilot, behind the FlightModel interface.
+
+Pipeline position: ``Commands (u, omega) -> autopilot (at autopilot_hz) -> fcs/* ->
+FGFDMExec x N (at 120 Hz) -> FleetState``. The commands are *targets*: ``u`` for
+the true airspeed, ``omega[:, 1]`` for the flight-path-angle rate and
+``omega[:, 2]`` for the course rate. The autopilot integrates the (clipped)
+rates into reference angles and tracks them (see :mod:`autopilot`); the paper's
+bank rate ``omega[:, 0]`` is ignored because a fixed-wing aircraft's bank is
+slaved to its turn rate.
+
+The FleetState read back from the FDMs:
+
+- ``position_m``: local NED from :mod:`atm_dnf.geodesy` (exact tangent plane for
+  north/east, ``z = -(h - h0)``);
+- ``orientation_rad``: (bank = Euler phi, elevation = flight-path angle gamma,
+  azimuth = course over ground psi_gt), i.e. the angles of the velocity vector
+  as in the paper's kinematic model, not the body attitude;
+- ``speed_mps``: true airspeed (no wind is simulated, so it equals the ground
+  speed up to the earth-rotation terms, below 0.1 %).
+
+``step(commands, dt)`` needs ``dt`` to be a whole number of JSBSim periods
+(1/120 s); the autopilot runs on every ``120 / autopilot_hz``-th JSBSim step,
+counted from the reset, so the result does not depend on how the caller splits
+time into steps. Each aircraft is checked at every autopilot tick and at the
+end of every step; a failure raises :class:`FlightModelFailure` with ``kind``
+``stall`` (angle of attack beyond the stall angle, or airspeed below 0.9 of the
+minimum), ``loss_of_control`` (bank beyond 80 deg, pitch outside the failure
+range), ``ground_contact`` (height above ground below the profile's margin),
+``non_finite``, or ``trim_failure`` (at reset).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from atm_dnf.aircraft_profiles import AircraftProfile, profiles_for_agents
+from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
+from atm_dnf.dynamics.jsbsim_fdm import (
+    JSBSIM_HZ,
+    JSBSimAircraft,
+    ModelSetupError,
+    TrimError,
+    TrimRequest,
+    quiet_jsbsim,
+)
+from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
+from atm_dnf.errors import InputError, problem
+from atm_dnf.geodesy import FT_M, FastLocalFrame, LocalFrame
+from atm_dnf.scenario.model import Scenario
+from atm_dnf.state import AZIMUTH, BANK, ELEVATION, Commands, Envelope, FleetState, FloatArray
+from autopilot import AirframeState, Autopilot, Targets, TrimPoint
+
+
+@dataclass(frozen=True)
+class TrackingDiagnostics:
+    """What each autopilot aimed at after the last step (for tracking analyses).
+
+    All arrays have shape (N,); angles [rad], speeds [m/s], distances [m].
+
+    Attributes
+    ----------
+    speed_cmd_mps, elevation_rate_cmd_radps, azimuth_rate_cmd_radps : ndarray
+        The commands the model received (after the base class's envelope clip).
+    speed_ref_mps, elevation_ref_rad, azimuth_ref_rad : ndarray
+        The autopilot's integrated references.
+    bank_cmd_rad : ndarray
+        Coordinated-turn bank command.
+    cross_track_m, height_error_m : ndarray
+        Position-loop errors (0 without position feedback).
+    autopilot_saturated : ndarray of bool
+        Any autopilot limit (reference clip, leash, bank or actuator limit) active.
+    """
+
+    speed_cmd_mps: FloatArray
+    elevation_rate_cmd_radps: FloatArray
+    azimuth_rate_cmd_radps: FloatArray
+    speed_ref_mps: FloatArray
+    elevation_ref_rad: FloatArray
+    azimuth_ref_rad: FloatArray
+    bank_cmd_rad: FloatArray
+    cross_track_m: FloatArray
+    height_error_m: FloatArray
+    autopilot_saturated: np.ndarray
+
+    def as_columns(self) -> dict[str, np.ndarray]:
+        """The fields as a dict of unit-named columns (for logs)."""
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+
+def _wrap(angle: float) -> float:
+    """Wrap to (-pi, pi]."""
+    a = math.fmod(angle + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+class JSBSimModel(FlightModel):
+    """A fleet of JSBSim aircraft flown by autopilots.
+
+    Parameters
+    ----------
+    profiles : sequence of AircraftProfile
+        One per aircraft.
+    frame : LocalFrame
+        Geodetic origin of the scenario's NED frame.
+    envelope : Envelope or None
+        Clip commands to it in :meth:`step` (the flyable policy).
+    autopilot_hz : int
+        Autopilot rate [Hz]; must divide 120.
+    default_speed_mps : sequence of float or None
+        Initial airspeed per aircraft used when the initial state's speed is not
+        positive (default: each profile's cruise speed).
+    position_feedback : bool or None
+        Override the profiles' ``position_feedback`` setting.
+    """
+
+    def __init__(
+        self,
+        profiles: Sequence[AircraftProfile],
+        frame: LocalFrame,
+        envelope: Envelope | None = None,
+        autopilot_hz: int = 30,
+        *,
+        default_speed_mps: Sequence[float] | None = None,
+        position_feedback: bool | None = None,
+    ) -> None:
+        super().__init__(len(profiles), envelope)
+        if autopilot_hz <= 0 or JSBSIM_HZ % autopilot_hz != 0:
+            raise ValueError(f"autopilot_hz: expected a divisor of {JSBSIM_HZ}, got {autopilot_hz}")
+        self.profiles = list(profiles)
+        self.frame = frame
+        self._fast_frame = FastLocalFrame(frame)
+        self.autopilot_hz = autopilot_hz
+        self._decimation = JSBSIM_HZ // autopilot_hz
+        self._ap_dt = 1.0 / autopilot_hz
+        self.default_speed_mps = (
+            [p.envelope.cruise_speed_mps for p in self.profiles]
+            if default_speed_mps is None
+            else [float(v) for v in default_speed_mps]
+        )
+        self.position_feedback = position_feedback
+        self.aircraft: list[JSBSimAircraft] = []
+        self.autopilots: list[Autopilot] = []
+        self.trim_log: list[str] = []
+        self._tick = 0  # JSBSim steps since the reset
+        self._raw: list[list[float]] = []
+        self.last_tracking: TrackingDiagnostics | None = None
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, envelope: Envelope | None) -> JSBSimModel:
+        """Build the model a scenario asks for (profiles from each agent's ``aircraft``).
+
+        Raises
+        ------
+        InputError
+            If an agent has no valid profile or the rates do not fit JSBSim's 120 Hz.
+        """
+        source = scenario.source if scenario.source is not None else scenario.name
+        problems = []
+        sim = scenario.simulation
+        if sim.autopilot_hz <= 0 or JSBSIM_HZ % sim.autopilot_hz != 0:
+            problems.append(
+                problem(
+                    source,
+                    "simulation.autopilot_hz",
+                    f"a divisor of {JSBSIM_HZ} (JSBSim's rate)",
+                    sim.autopilot_hz,
+                )
+            )
+        if sim.physics_hz <= 0 or JSBSIM_HZ % sim.physics_hz != 0:
+            problems.append(
+                problem(
+                    source,
+                    "simulation.physics_hz",
+                    f'a divisor of {JSBSIM_HZ} for model = "jsbsim"',
+                    sim.physics_hz,
+                )
+            )
+        elif (
+            sim.autopilot_hz > 0
+            and sim.physics_hz % sim.autopilot_hz != 0
+            and sim.autopilot_hz < sim.physics_hz
+        ):
+            problems.append(
+                problem(
+                    source,
+                    "simulation.autopilot_hz",
+                    f"a divisor of physics_hz = {sim.physics_hz}",
+                    sim.autopilot_hz,
+                )
+            )
+        try:
+            profiles = profiles_for_agents(scenario)
+        except InputError as err:
+            problems.extend(err.problems)
+            profiles = []
+        if problems:
+            raise InputError(problems)
+        world = scenario.world
+        frame = LocalFrame(world.origin_lat_deg, world.origin_lon_deg, world.origin_alt_m)
+        speeds = [
+            a.speed_mps if a.speed_mps is not None else p.envelope.cruise_speed_mps
+            for a, p in zip(scenario.agents, profiles, strict=True)
+        ]
+        return cls(profiles, frame, envelope, sim.autopilot_hz, default_speed_mps=speeds)
+
+    # --- reset --------------------------------------------------------------------------
+
+    def _reset(self, initial: FleetState) -> FleetState:
+        self.close()
+        log = quiet_jsbsim()
+        self._tick = 0
+        self.aircraft = []
+        self.autopilots = []
+        # The private model copy is only read while loading: delete it right away.
+        with PrivateModels() as models:
+            for i, profile in enumerate(self.profiles):
+                try:
+                    self.aircraft.append(
+                        JSBSimAircraft(
+                            models,
+                            profile.jsbsim_model,
+                            piston=profile.piston,
+                            retract_gear=profile.retract_gear,
+                        )
+                    )
+                except ModelSetupError as err:
+                    raise FlightModelFailure("trim_failure", i, str(err)) from err
+        lat, lon, alt = self.frame.ned_to_geodetic(initial.position_m)
+        for i, (ac, profile) in enumerate(zip(self.aircraft, self.profiles, strict=True)):
+            speed = float(initial.speed_mps[i])
+            if not speed > 0.0:
+                speed = self.default_speed_mps[i]
+            request = TrimRequest(
+                lat_deg=float(lat[i]),
+                lon_deg=float(lon[i]),
+                alt_m=float(alt[i]),
+                airspeed_mps=speed,
+                course_rad=float(initial.orientation_rad[i, AZIMUTH]),
+                gamma_rad=float(initial.orientation_rad[i, ELEVATION]),
+            )
+            try:
+                trim = ac.trim(request)
+            except TrimError as err:
+                why = "; ".join(dict.fromkeys(log.records[-3:]))
+                raise FlightModelFailure(
+                    "trim_failure",
+                    i,
+                    f"{profile.name} at {request.alt_m:.0f} m, {speed:.1f} m/s, "
+                    f"flight path {math.degrees(request.gamma_rad):.1f} deg: {err}"
+                    + (f" ({why})" if why else ""),
+                ) from err
+            self.trim_log.extend(log.records)
+            log.records.clear()
+            gains = profile.gains
+            if self.position_feedback is not None:
+                from dataclasses import replace
+
+                gains = replace(gains, position_feedback=self.position_feedback)
+            autopilot = Autopilot(
+                gains,
+                profile.autopilot_limits(),
+                TrimPoint(
+                    speed_mps=trim.airspeed_mps,
+                    gamma_rad=trim.gamma_rad,
+                    alpha_rad=trim.alpha_rad,
+                    throttle=trim.throttle,
+                    elevator=0.0,
+                    aileron=trim.aileron,
+                    rudder=trim.rudder,
+                ),
+            )
+            self.autopilots.append(autopilot)
+        self._raw = [ac.read_raw() for ac in self.aircraft]
+        for i, autopilot in enumerate(self.autopilots):
+            autopilot.reset(self._airframe(i))
+        self._check_failures()
+        state = self._fleet_state(initial.active.copy())
+        self.last_tracking = self._tracking(
+            Commands(state.speed_mps.copy(), np.zeros((self.n_agents, 3)))
+        )
+        return state
+
+    # --- stepping -----------------------------------------------------------------------
+
+    def _advance(self, commands: Commands, dt_s: float) -> FleetState:
+        n_sub = round(dt_s * JSBSIM_HZ)
+        if n_sub < 1 or abs(n_sub - dt_s * JSBSIM_HZ) > 1e-6:
+            raise ValueError(
+                f"dt_s: expected a whole number of JSBSim periods (1/{JSBSIM_HZ} s), got {dt_s}"
+            )
+        u = commands.u_mps.tolist()
+        w_el = commands.omega_radps[:, ELEVATION].tolist()
+        w_az = commands.omega_radps[:, AZIMUTH].tolist()
+        targets = [Targets(u[i], w_el[i], w_az[i]) for i in range(self.n_agents)]
+        aircraft = self.aircraft
+        autopilots = self.autopilots
+        for _ in range(n_sub):
+            if self._tick % self._decimation == 0:
+                if self._tick > 0:
+                    self._raw = [ac.read_raw() for ac in aircraft]
+                    self._check_failures()
+                for i, (ac, ap) in enumerate(zip(aircraft, autopilots, strict=True)):
+                    out = ap.update(targets[i], self._airframe(i), self._ap_dt)
+                    ac.write(out.elevator, out.aileron, out.rudder, out.throttle)
+            for ac in aircraft:
+                ac.run()
+            self._tick += 1
+        self._raw = [ac.read_raw() for ac in aircraft]
+        self._check_failures()
+        state = self._fleet_state(self.state.active.copy())
+        tracking = self._tracking(commands)
+        self.last_tracking = tracking
+        self.last_saturated = self.last_saturated | tracking.autopilot_saturated
+        return state
+
+    def _airframe(self, i: int) -> AirframeState:
+        raw = self._raw[i]
+        north, east, down = self._fast_frame.geodetic_to_ned(raw[0], raw[1], raw[2])
+        return AirframeState(
+            north_m=north,
+            east_m=east,
+            down_m=down,
+            airspeed_mps=raw[4] * FT_M,
+            gamma_rad=raw[5],
+            course_rad=_wrap(raw[6]),
+            bank_rad=raw[7],
+            pitch_rad=raw[8],
+            p_radps=raw[9],
+            q_radps=raw[10],
+            r_radps=raw[11],
+            alpha_rad=raw[12],
+            beta_rad=raw[13],
+        )
+
+    def _fleet_state(self, active: np.ndarray) -> FleetState:
+        n = self.n_agents
+        position = np.empty((n, 3))
+        orientation = np.empty((n, 3))
+        speed = np.empty(n)
+        to_ned = self._fast_frame.geodetic_to_ned
+        for i, raw in enumerate(self._raw):
+            position[i] = to_ned(raw[0], raw[1], raw[2])
+            orientation[i, BANK] = raw[7]
+            orientation[i, ELEVATION] = raw[5]
+            orientation[i, AZIMUTH] = _wrap(raw[6])
+            speed[i] = raw[4] * FT_M
+        return FleetState(position, orientation, speed, active)
+
+    def _check_failures(self) -> None:
+        for i, raw in enumerate(self._raw):
+            if not all(math.isfinite(v) for v in raw):
+                raise FlightModelFailure("non_finite", i, "JSBSim state became NaN or infinite")
+            fail = self.profiles[i].failure
+            env = self.profiles[i].envelope
+            agl_m = raw[3] * FT_M
+            if agl_m < fail.min_agl_m:
+                raise FlightModelFailure(
+                    "ground_contact", i, f"height above ground {agl_m:.1f} m < {fail.min_agl_m:g} m"
+                )
+            alpha, speed = raw[12], raw[4] * FT_M
+            if alpha > fail.stall_alpha_rad:
+                raise FlightModelFailure(
+                    "stall",
+                    i,
+                    f"angle of attack {math.degrees(alpha):.1f} deg > stall angle "
+                    f"{math.degrees(fail.stall_alpha_rad):.1f} deg",
+                )
+            if speed < fail.min_speed_fraction * env.min_speed_mps:
+                raise FlightModelFailure(
+                    "stall",
+                    i,
+                    f"airspeed {speed:.1f} m/s < {fail.min_speed_fraction:g} x minimum speed "
+                    f"{env.min_speed_mps:g} m/s",
+                )
+            bank, pitch = raw[7], raw[8]
+            if abs(bank) > fail.max_bank_rad:
+                raise FlightModelFailure(
+                    "loss_of_control",
+                    i,
+                    f"bank {math.degrees(bank):.1f} deg beyond "
+                    f"{math.degrees(fail.max_bank_rad):.0f} deg",
+                )
+            if not fail.min_pitch_rad <= pitch <= fail.max_pitch_rad:
+                raise FlightModelFailure(
+                    "loss_of_control",
+                    i,
+                    f"pitch {math.degrees(pitch):.1f} deg outside "
+                    f"[{math.degrees(fail.min_pitch_rad):.0f}, "
+                    f"{math.degrees(fail.max_pitch_rad):.0f}] deg",
+                )
+
+    def _tracking(self, commands: Commands) -> TrackingDiagnostics:
+        diags = [ap.diagnostics for ap in self.autopilots]
+        return TrackingDiagnostics(
+            speed_cmd_mps=commands.u_mps.copy(),
+            elevation_rate_cmd_radps=commands.omega_radps[:, ELEVATION].copy(),
+            azimuth_rate_cmd_radps=commands.omega_radps[:, AZIMUTH].copy(),
+            speed_ref_mps=np.array([d.speed_ref_mps for d in diags]),
+            elevation_ref_rad=np.array([d.gamma_ref_rad for d in diags]),
+            azimuth_ref_rad=np.array([d.course_ref_rad for d in diags]),
+            bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
+            cross_track_m=np.array([d.cross_track_m for d in diags]),
+            height_error_m=np.array([d.height_error_m for d in diags]),
+            autopilot_saturated=np.array([d.saturated for d in diags], dtype=bool),
+        )
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """Per-aircraft tracking diagnostics of the last step, unit-named columns of shape (N,)."""
+        if self.last_tracking is None:
+            raise RuntimeError("JSBSimModel.reset() must be called before use")
+        return self.last_tracking.as_columns()
+
+    def close(self) -> None:
+        """Drop the FDM instances."""
+        self.aircraft = []
+        self.autopilots = []
