@@ -40,9 +40,7 @@ def forward_unit_vector(elevation_rad: FloatArray, azimuth_rad: FloatArray) -> F
 
 def wrap_angle(angle_rad: FloatArray | float) -> FloatArray:
     """Wrap angles to (-pi, pi] [rad]; shape is preserved."""
-    a = np.asarray(angle_rad, dtype=float)
-    wrapped = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
-    return np.where(wrapped == -np.pi, np.pi, wrapped)
+    return np.pi - np.mod(np.pi - np.asarray(angle_rad, dtype=float), 2.0 * np.pi)
 
 
 @dataclass(frozen=True)

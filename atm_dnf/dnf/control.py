@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atm_dnf.dnf.potential import PotentialParams, PotentialValue, evaluate_potential
+from atm_dnf.dnf.potential import PotentialParams, evaluate_potential
 from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector, wrap_angle
 
 _FD_DISPLACEMENT = 1e-6  # [workspace radii] displacement of the d/dt phi_nh difference
@@ -45,7 +45,7 @@ class ControlGains:
     k_z: float = 1.0
     k_phi: tuple[float, float, float] = (2.0, 2.0, 2.0)
     eps: float = 0.05
-    u_bound: float = 20.0  # [workspace radii / s]
+    u_bound: float = 5.0  # [workspace radii / s]
 
 
 @dataclass(frozen=True)
@@ -173,8 +173,7 @@ def dnf_commands(
     u_raw = -sgn(big_p) * f_mag - np.maximum(dphi_dt, 0.0) / p_safe
     guard = np.abs(u_raw) > gains.u_bound
     u = np.clip(u_raw, -gains.u_bound, gains.u_bound)
-    blocked = pot.contact | pot.outside
-    u = np.where(blocked, 0.0, u)
+    u = np.where(pot.contact, 0.0, u)
 
     ref = reference_angles(grad, s, x.goal_angles, gains.eps)
     ref_rate = _reference_rate(x, potential, gains.eps, s, goal_dir, u * 1.0, own_dir, v_nbr)
@@ -211,16 +210,24 @@ def _reference_rate(
     moving = speed > 0.0
     h = np.where(moving, _FD_DISPLACEMENT / np.where(moving, speed, 1.0), 0.0)
 
-    def refs_at(sign: float) -> tuple[FloatArray, PotentialValue]:
-        dq = sign * h[:, None] * v_own
-        dqn = sign * h[:, None, None] * v_nbr
-        pv = evaluate_potential(
-            x.q + dq, x.r, x.q_goal, goal_dir, x.q_nbr + dqn, x.r_nbr, x.valid, potential
-        )
-        return reference_angles(pv.grad_own, s, x.goal_angles, eps), pv
-
-    ahead, pv_a = refs_at(+1.0)
-    behind, pv_b = refs_at(-1.0)
+    # One batched evaluation of 2M rows: [ahead; behind].
+    dq = h[:, None] * v_own
+    dqn = h[:, None, None] * v_nbr
+    pv = evaluate_potential(
+        np.concatenate([x.q + dq, x.q - dq]),
+        np.concatenate([x.r, x.r]),
+        np.concatenate([x.q_goal, x.q_goal]),
+        np.concatenate([goal_dir, goal_dir]),
+        np.concatenate([x.q_nbr + dqn, x.q_nbr - dqn]),
+        np.concatenate([x.r_nbr, x.r_nbr]),
+        np.concatenate([x.valid, x.valid]),
+        potential,
+    )
+    refs = reference_angles(
+        pv.grad_own, np.concatenate([s, s]), np.concatenate([x.goal_angles, x.goal_angles]), eps
+    )
+    m = x.q.shape[0]
+    ahead, behind = refs[:m], refs[m:]
     rate = wrap_angle(ahead - behind) / np.where(moving, 2.0 * h, 1.0)[:, None]
-    flat = pv_a.contact | pv_b.contact | pv_a.outside | pv_b.outside | ~moving
+    flat = pv.contact[:m] | pv.contact[m:] | ~moving
     return np.where(flat[:, None], 0.0, rate)

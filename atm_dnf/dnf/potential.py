@@ -13,9 +13,12 @@ is finite for any number of neighbours:
     grad Phi = D^(-1/k) [ (B/D) grad N - (N/k) (grad B)/D ]
 
 Branches: on contact with a neighbour (G = 0) Phi = 1 and both gradients are
-0; where the agent's sphere crosses the workspace boundary (beta0 < 0) the
-formula is kept while D > 0 (Phi may then exceed 1 slightly, as in the paper's
-own Section V start), and Phi = 1 with zero gradients once D <= 0.
+0. Where the agent's sphere crosses the workspace boundary (beta0 < 0, as
+agent 2 of the paper's own Section V start) beta0 is clamped at 0: Phi = 1,
+its boundary value, and the gradient is the one-sided gradient at the
+boundary, pointing outwards, so the descent direction leads back inside.
+(Keeping the raw formula there lets N^k + B turn negative: the relations form
+then has no usable gradient at the paper's start.)
 """
 
 from __future__ import annotations
@@ -67,7 +70,8 @@ class PotentialValue:
     contact : ndarray of bool, shape (M,)
         Touching a neighbour (G_i = 0).
     outside : ndarray of bool, shape (M,)
-        Beyond the workspace boundary with D <= 0 (Phi_i clamped to 1).
+        The agent's sphere touches or crosses the workspace boundary
+        (beta0_i <= 0; Phi_i held at 1).
     """
 
     phi: FloatArray
@@ -207,15 +211,13 @@ def _evaluate(
     log_n = np.log(np.maximum(n_val, _TINY))
     log_h = np.log(h_nh)
 
-    inside = beta0 > 0.0
-    # log D for beta0 > 0 (B > 0): log(N^k + B) without overflow
-    log_b = log_h + log_g + np.log(np.where(inside, beta0, 1.0))
-    log_d_inside = np.logaddexp(k * log_n, log_b)
-    # beta0 <= 0: B <= 0; D computed directly (G is then bounded by the clip)
-    b_val_out = -np.exp(np.minimum(log_h + log_g, 700.0)) * np.abs(np.where(inside, 0.0, beta0))
-    d_out = np.exp(np.minimum(k * log_n, 700.0)) + b_val_out
-    outside = ~inside & ~(d_out > 0.0)
-    log_d = np.where(inside, log_d_inside, np.log(np.where(d_out > 0.0, d_out, 1.0)))
+    # Outside the workspace (beta0 < 0) the boundary value is held: beta0 is
+    # clamped at 0, so Phi = 1 and the gradient is the one-sided boundary
+    # gradient, which drives the agent back inside.
+    outside = beta0 <= 0.0
+    beta0 = np.maximum(beta0, 0.0)
+    log_b = log_h + log_g + np.log(np.where(outside, 1.0, beta0))
+    log_d = np.where(outside, k * log_n, np.logaddexp(k * log_n, log_b))
 
     d_inv_k = np.exp(-log_d / k)
     phi = np.where(n_val > 0.0, np.exp(log_n - log_d / k), 0.0)
@@ -230,7 +232,7 @@ def _evaluate(
     nbr_factor = d_inv_k * (b_over_d * g_df - (n_val / k) * w * beta0)  # (M,)
     grad_nbr = nbr_factor[:, None, None] * grad_log_g_nbr
 
-    blocked = coll.contact | outside
+    blocked = coll.contact
     phi = np.where(blocked, 1.0, phi)
     grad_own = np.where(blocked[:, None], 0.0, grad_own)
     grad_nbr = np.where(blocked[:, None, None], 0.0, grad_nbr)

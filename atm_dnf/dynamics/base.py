@@ -181,6 +181,15 @@ class FlightModel(ABC):
         self._state = new_state
         return new_state
 
+    def set_active(self, active: BoolArray) -> None:
+        """Mark which aircraft are still in the encounter, shape (N,).
+
+        The kinematic model freezes inactive aircraft; a 6-DOF aircraft keeps
+        flying the commands it is given (it cannot stop).
+        """
+        state = self.state
+        self._state = FleetState(state.position_m, state.orientation_rad, state.speed_mps, active.copy())
+
     @staticmethod
     def _check_finite(state: FleetState) -> None:
         finite = (

@@ -66,9 +66,17 @@ class PlannerParams:
     max_relation_neighbours: int = 6
     f_form: str = "cubic"  # "cubic" | "quintic"
     workspace_form: str = "paper"  # "paper" | "smooth"
-    u_bound: float = 20.0  # [world radii / s] bound on |u| (guard for P -> 0)
+    u_bound: float = 5.0  # [world radii / s] bound on |u| (guard for P -> 0)
     capture_radius_m: float | None = None  # flyable policy; default from the profile
     capture_heading_deg: float = 45.0  # flyable policy: azimuth tolerance at capture
+    # baselines (atm_dnf/baselines.py): resolver = "none" | "mvp"
+    cruise_speed: float = 0.5  # [world radii / s] baseline speed of an agent starting at rest
+    approach_gain_hz: float = 4.0  # [1/s] baselines fly at most gain x distance to the goal
+    mvp_lookahead_s: float = 300.0  # [s] MVP conflict detection look-ahead (BlueSky default)
+    mvp_resolution_factor: float = 1.05  # MVP resolves to this factor x protected zone
+    mvp_rpz_m: float | None = None  # [m] MVP horizontal protected radius; None = r_i + r_j
+    mvp_hpz_m: float | None = None  # [m] MVP vertical protected half-height; None = r_i + r_j
+    mvp_vertical: bool = False  # MVP resolves vertically too (BlueSky default: horizontal only)
 
 
 @dataclass(frozen=True)

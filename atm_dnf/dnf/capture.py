@@ -1,0 +1,88 @@
+"""Arrival for aircraft that cannot stop: the capture region of the flyable policy.
+
+An aircraft is captured when its centre is within ``radius_m`` of its goal and
+its azimuth within ``heading_tol_rad`` of the goal azimuth. After capture it
+either leaves the encounter (``after_capture = "leave"``: it is no longer
+broadcast or planned for) or flies on as traffic holding the goal course at
+cruise speed (``"continue"``). The default radius is the larger of twice the
+protected radius and the minimum turn radius at cruise speed, because a
+region smaller than the turn radius can be circled forever without entry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from atm_dnf.scenario.model import Scenario
+from atm_dnf.state import AZIMUTH, BANK, ELEVATION, BoolArray, Envelope, FleetState, FloatArray, wrap_angle
+
+
+@dataclass(frozen=True)
+class CaptureRule:
+    """Capture region of every aircraft.
+
+    Attributes
+    ----------
+    radius_m : ndarray, shape (N,)
+        Capture radius [m].
+    heading_tol_rad : float
+        Azimuth tolerance [rad].
+    after_capture : str
+        ``"leave"`` or ``"continue"``.
+    k_phi : tuple of 3 floats
+        Gains used to hold the goal course after capture [1/s].
+    """
+
+    radius_m: FloatArray
+    heading_tol_rad: float
+    after_capture: str
+    k_phi: tuple[float, float, float]
+
+    @staticmethod
+    def from_scenario(scenario: Scenario, envelope: Envelope | None) -> CaptureRule | None:
+        """The scenario's capture rule, or None outside the flyable policy."""
+        if scenario.simulation.speed_policy != "flyable" or envelope is None:
+            return None
+        radii = np.array([a.radius_m for a in scenario.agents], dtype=float)
+        if scenario.planner.capture_radius_m is not None:
+            radius = np.full(scenario.n_agents, scenario.planner.capture_radius_m)
+        else:
+            turn_radius = envelope.cruise_speed_mps / envelope.max_turn_rate_radps
+            radius = np.maximum(2.0 * radii, turn_radius)
+        return CaptureRule(
+            radius_m=radius,
+            heading_tol_rad=float(np.radians(scenario.planner.capture_heading_deg)),
+            after_capture=scenario.simulation.after_capture,
+            k_phi=tuple(scenario.planner.k_phi),  # type: ignore[arg-type]
+        )
+
+    def captured(self, state: FleetState, goal_m: FloatArray, goal_attitude_rad: FloatArray) -> BoolArray:
+        """Which aircraft are inside their capture region now, shape (N,)."""
+        distance = np.linalg.norm(state.position_m - goal_m, axis=1)
+        heading_error = np.abs(wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1]))
+        return (distance <= self.radius_m) & (heading_error <= self.heading_tol_rad)
+
+
+def hold_goal_commands(
+    state: FleetState, goal_attitude_rad: FloatArray, envelope: Envelope | None, rule: CaptureRule
+) -> tuple[FloatArray, FloatArray]:
+    """Commands that fly the goal course at cruise speed with wings level.
+
+    Returns
+    -------
+    u_mps : ndarray, shape (N,)
+    omega_radps : ndarray, shape (N, 3)
+    """
+    k1, k2, k3 = rule.k_phi
+    u = envelope.cruise_speed_mps.copy() if envelope is not None else state.speed_mps.copy()
+    omega = np.stack(
+        [
+            -k1 * wrap_angle(state.orientation_rad[:, BANK]),
+            -k2 * (state.orientation_rad[:, ELEVATION] - goal_attitude_rad[:, 0]),
+            -k3 * wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1]),
+        ],
+        axis=1,
+    )
+    return u, omega

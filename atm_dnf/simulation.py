@@ -1,0 +1,345 @@
+"""The simulation loop: surveillance -> planner per aircraft -> flight model -> log.
+
+Construct, then :meth:`Simulation.run`, then write files
+(:func:`atm_dnf.runfolder.write_run_folder`): three separate calls. All
+state lives in the Simulation instance; time is ``tick / physics_hz``, never an
+accumulated float. Rates divide ``physics_hz`` (the loader checks it).
+
+Each physics tick:
+
+1. ``surveillance.update`` sees the truth (it broadcasts when due);
+2. on planner ticks each aircraft's Observation (own state, own goal, its
+   track row) goes through the planner; commands are held until the next
+   planner tick; captured aircraft (flyable policy) leave or fly on;
+3. on log ticks the state, commands, Phi_i and V are stored in preallocated
+   buffers;
+4. the flight model advances one physics step.
+
+A :class:`~atm_dnf.dynamics.base.FlightModelFailure` stops the run: the
+result keeps what was logged, with ``status = "failed"`` and the reason.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from atm_dnf.dnf.capture import CaptureRule, hold_goal_commands
+from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
+from atm_dnf.factory import (
+    agent_radii,
+    make_envelope,
+    make_flight_model,
+    make_planner,
+    make_surveillance,
+)
+from atm_dnf.observation import Planner, build_observations
+from atm_dnf.scenario.model import Scenario
+from atm_dnf.state import BoolArray, Commands, Envelope, FleetState, FloatArray
+from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance
+
+
+@dataclass(frozen=True)
+class RunEvent:
+    """One line of ``events.csv``: something that happened at ``t_s`` [s]."""
+
+    t_s: float
+    agent: str
+    kind: str
+    detail: str
+
+
+@dataclass
+class RunResult:
+    """Everything a run logged, at the log rate (T samples, N aircraft).
+
+    Attributes
+    ----------
+    scenario : Scenario
+    t_s : ndarray, shape (T,)
+    position_m : ndarray, shape (T, N, 3)
+        NED [m].
+    orientation_rad : ndarray, shape (T, N, 3)
+        (bank, elevation, azimuth) [rad].
+    speed_mps : ndarray, shape (T, N)
+        Achieved speed [m/s].
+    u_mps : ndarray, shape (T, N)
+        Commanded speed [m/s] (after policy clamps, before envelope clipping).
+    omega_radps : ndarray, shape (T, N, 3)
+        Commanded rates [rad/s].
+    phi : ndarray, shape (T, N)
+        Phi_i (NaN for planners without a potential).
+    lyapunov : ndarray, shape (T,)
+        V of eq. (6) over the active aircraft.
+    active : ndarray of bool, shape (T, N)
+    saturated : ndarray of bool, shape (T, N)
+        Any envelope limit clipped the command since the previous log sample.
+    guard_active : ndarray of bool, shape (T, N)
+        The speed bound of the P_i -> 0 guard clipped the command since the
+        previous log sample.
+    guard_activations : ndarray of int, shape (N,)
+        Planner ticks at which the guard clipped u.
+    captured_at_s : ndarray, shape (N,)
+        Capture time [s] (flyable policy), NaN if never.
+    events : list of RunEvent
+    status : str
+        ``"ok"`` or ``"failed"``.
+    reason : str
+    wall_time_s : float
+    link_stats : list of LinkStatistics
+    """
+
+    scenario: Scenario
+    t_s: FloatArray
+    position_m: FloatArray
+    orientation_rad: FloatArray
+    speed_mps: FloatArray
+    u_mps: FloatArray
+    omega_radps: FloatArray
+    phi: FloatArray
+    lyapunov: FloatArray
+    active: BoolArray
+    saturated: BoolArray
+    guard_active: BoolArray
+    guard_activations: np.ndarray
+    captured_at_s: FloatArray
+    events: list[RunEvent] = field(default_factory=list)
+    status: str = "ok"
+    reason: str = ""
+    wall_time_s: float = 0.0
+    link_stats: list[LinkStatistics] = field(default_factory=list)
+    surveillance: Surveillance | None = None
+
+    @property
+    def agent_ids(self) -> list[str]:
+        """Agent names in index order."""
+        return [a.id for a in self.scenario.agents]
+
+
+def initial_fleet_state(scenario: Scenario, envelope: Envelope | None) -> FleetState:
+    """The start state of every aircraft (speed: given, else cruise, else 0)."""
+    n = scenario.n_agents
+    speed = np.zeros(n)
+    for i, agent in enumerate(scenario.agents):
+        if agent.speed_mps is not None:
+            speed[i] = agent.speed_mps
+        elif envelope is not None:
+            speed[i] = envelope.cruise_speed_mps[i]
+    return FleetState(
+        position_m=np.array([a.position_m for a in scenario.agents], dtype=float).reshape(n, 3),
+        orientation_rad=np.array([a.attitude_rad for a in scenario.agents], dtype=float).reshape(
+            n, 3
+        ),
+        speed_mps=speed,
+        active=np.ones(n, dtype=bool),
+    )
+
+
+class Simulation:
+    """One run of one scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    flight_model, surveillance, planner : optional
+        Replace the parts the scenario would build (tests, the open-loop
+        replay, baselines).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        flight_model: FlightModel | None = None,
+        surveillance: Surveillance | None = None,
+        planner: Planner | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.envelope = make_envelope(scenario)
+        self.flight_model = flight_model if flight_model is not None else make_flight_model(scenario)
+        self.surveillance = surveillance if surveillance is not None else make_surveillance(scenario)
+        self.planner = planner if planner is not None else make_planner(scenario)
+        sim = scenario.simulation
+        self.physics_hz = sim.physics_hz
+        self.n_ticks = int(round(sim.duration_s * sim.physics_hz))
+        self.planner_every = sim.physics_hz // sim.planner_hz
+        self.log_every = sim.physics_hz // sim.log_hz
+        self.radius_m = agent_radii(scenario)
+        self.goal_m = np.array([a.goal_m for a in scenario.agents], dtype=float).reshape(-1, 3)
+        self.goal_attitude_rad = np.array(
+            [a.goal_attitude_rad for a in scenario.agents], dtype=float
+        ).reshape(-1, 2)
+        self.capture = CaptureRule.from_scenario(scenario, self.envelope)
+
+    def run(self) -> RunResult:
+        """Run to the scenario's duration (or until a failure) and return the log."""
+        started = time.perf_counter()
+        n = self.scenario.n_agents
+        n_log = self.n_ticks // self.log_every + 1
+        buf = _LogBuffers(n_log, n)
+        events: list[RunEvent] = []
+        ids = [a.id for a in self.scenario.agents]
+        guard_count = np.zeros(n, dtype=int)
+        captured_at = np.full(n, np.nan)
+        status, reason = "ok", ""
+        commands = Commands.zeros(n)
+        phi = np.full(n, np.nan)
+        v_terms = np.full(n, np.nan)
+        saturated_since_log = np.zeros(n, dtype=bool)
+        guard_since_log = np.zeros(n, dtype=bool)
+        dt = 1.0 / self.physics_hz
+        try:
+            initial = initial_fleet_state(self.scenario, self.envelope)
+            state = self.flight_model.reset(initial)
+            self.surveillance.reset(state, 0.0)
+            for tick in range(self.n_ticks + 1):
+                t = tick / self.physics_hz
+                self.surveillance.update(tick, t, state)
+                for ev in self.surveillance.drain_events():
+                    events.append(RunEvent(ev.t_s, ids[ev.agent] if ev.agent >= 0 else "", ev.kind, ev.detail))
+                if tick % self.planner_every == 0:
+                    tracks = self.surveillance.tracks(t)
+                    obs = build_observations(
+                        state, self.radius_m, self.goal_m, self.goal_attitude_rad, tracks, self.envelope
+                    )
+                    out = self.planner.plan(obs)
+                    guard = out.guard_active & state.active
+                    guard_count += guard
+                    guard_since_log |= guard
+                    phi, v_terms = out.phi, out.lyapunov_terms
+                    u, omega = out.u_mps, out.omega_radps
+                    state, u, omega = self._apply_capture(t, state, u, omega, captured_at, events, ids)
+                    commands = Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
+                if tick % self.log_every == 0:
+                    buf.store(tick // self.log_every, t, state, commands, phi, v_terms,
+                              saturated_since_log, guard_since_log)
+                    saturated_since_log[:] = False
+                    guard_since_log[:] = False
+                if tick == self.n_ticks:
+                    break
+                if self.scenario.simulation.stop_when_all_arrived and not np.any(state.active):
+                    events.append(RunEvent(t, "", "all_left", "every aircraft has left the encounter"))
+                    break
+                state = self.flight_model.step(commands, dt)
+                saturated_since_log |= self.flight_model.last_saturated
+        except FlightModelFailure as failure:
+            status = "failed"
+            agent = ids[failure.agent] if 0 <= failure.agent < n else ""
+            reason = f"{failure.kind}: {agent}: {failure.detail}"
+            t_fail = buf.last_t() if buf.count else 0.0
+            events.append(RunEvent(t_fail, agent, failure.kind, failure.detail))
+        finally:
+            self.flight_model.close()
+        for i in range(n):
+            if guard_count[i]:
+                events.append(
+                    RunEvent(float(buf.last_t()), ids[i], "speed_guard",
+                             f"|u| bound hit at {int(guard_count[i])} planner ticks")
+                )
+        link_stats = self.surveillance.statistics()
+        self.surveillance.close()
+        return RunResult(
+            scenario=self.scenario,
+            **buf.arrays(),
+            guard_activations=guard_count,
+            captured_at_s=captured_at,
+            events=sorted(events, key=lambda e: e.t_s),
+            status=status,
+            reason=reason,
+            wall_time_s=time.perf_counter() - started,
+            link_stats=link_stats,
+            surveillance=self.surveillance,
+        )
+
+    def _apply_capture(
+        self,
+        t: float,
+        state: FleetState,
+        u: FloatArray,
+        omega: FloatArray,
+        captured_at: FloatArray,
+        events: list[RunEvent],
+        ids: list[str],
+    ) -> tuple[FleetState, FloatArray, FloatArray]:
+        """Flyable policy: detect capture, then leave or hold the goal course."""
+        if self.capture is None:
+            return state, u, omega
+        newly = self.capture.captured(state, self.goal_m, self.goal_attitude_rad) & np.isnan(captured_at)
+        for i in np.flatnonzero(newly):
+            captured_at[i] = t
+            events.append(RunEvent(t, ids[i], "captured", f"within {self.capture.radius_m[i]:.1f} m of its goal"))
+        done = ~np.isnan(captured_at)
+        if not np.any(done):
+            return state, u, omega
+        hold_u, hold_omega = hold_goal_commands(state, self.goal_attitude_rad, self.envelope, self.capture)
+        u = np.where(done, hold_u, u)
+        omega = np.where(done[:, None], hold_omega, omega)
+        if self.capture.after_capture == "leave" and np.any(newly):
+            active = state.active & ~done
+            state = FleetState(state.position_m, state.orientation_rad, state.speed_mps, active)
+            self.flight_model.set_active(active)
+        return state, u, omega
+
+
+class _LogBuffers:
+    """Preallocated log arrays, filled at the log rate."""
+
+    def __init__(self, n_samples: int, n_agents: int) -> None:
+        self.t = np.full(n_samples, np.nan)
+        self.pos = np.full((n_samples, n_agents, 3), np.nan)
+        self.ori = np.full((n_samples, n_agents, 3), np.nan)
+        self.speed = np.full((n_samples, n_agents), np.nan)
+        self.u = np.full((n_samples, n_agents), np.nan)
+        self.omega = np.full((n_samples, n_agents, 3), np.nan)
+        self.phi = np.full((n_samples, n_agents), np.nan)
+        self.v = np.full(n_samples, np.nan)
+        self.active = np.zeros((n_samples, n_agents), dtype=bool)
+        self.saturated = np.zeros((n_samples, n_agents), dtype=bool)
+        self.guard = np.zeros((n_samples, n_agents), dtype=bool)
+        self.count = 0
+
+    def store(
+        self,
+        k: int,
+        t: float,
+        state: FleetState,
+        commands: Commands,
+        phi: FloatArray,
+        v_terms: FloatArray,
+        saturated: BoolArray,
+        guard: BoolArray,
+    ) -> None:
+        self.t[k] = t
+        self.pos[k] = state.position_m
+        self.ori[k] = state.orientation_rad
+        self.speed[k] = state.speed_mps
+        self.u[k] = commands.u_mps
+        self.omega[k] = commands.omega_radps
+        self.phi[k] = phi
+        self.v[k] = float(np.sum(np.where(state.active, v_terms, 0.0)))
+        self.active[k] = state.active
+        self.saturated[k] = saturated
+        self.guard[k] = guard
+        self.count = k + 1
+
+    def last_t(self) -> float:
+        return float(self.t[self.count - 1]) if self.count else 0.0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        c = self.count
+        return {
+            "t_s": self.t[:c],
+            "position_m": self.pos[:c],
+            "orientation_rad": self.ori[:c],
+            "speed_mps": self.speed[:c],
+            "u_mps": self.u[:c],
+            "omega_radps": self.omega[:c],
+            "phi": self.phi[:c],
+            "lyapunov": self.v[:c],
+            "active": self.active[:c],
+            "saturated": self.saturated[:c],
+            "guard_active": self.guard[:c],
+        }
