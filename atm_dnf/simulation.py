@@ -89,6 +89,10 @@ class RunResult:
     reason : str
     wall_time_s : float
     link_stats : list of LinkStatistics
+    surveillance : Surveillance or None
+        The surveillance object (its recording is written with the folder).
+    capture_radius_m : ndarray, shape (N,), or None
+        Capture radii of the flyable policy.
     """
 
     scenario: Scenario
@@ -111,6 +115,7 @@ class RunResult:
     wall_time_s: float = 0.0
     link_stats: list[LinkStatistics] = field(default_factory=list)
     surveillance: Surveillance | None = None
+    capture_radius_m: FloatArray | None = None
 
     @property
     def agent_ids(self) -> list[str]:
@@ -252,6 +257,7 @@ class Simulation:
             wall_time_s=time.perf_counter() - started,
             link_stats=link_stats,
             surveillance=self.surveillance,
+            capture_radius_m=None if self.capture is None else self.capture.radius_m,
         )
 
     def _apply_capture(

@@ -1,0 +1,84 @@
+"""``atm-dnf run SCENARIO [--model kinematic|jsbsim] [--out DIR] [--seed N]``.
+
+Validates the scenario with the overrides applied (so ``--model jsbsim`` on
+a scenario without aircraft profiles is refused with exit 2 before anything
+runs), simulates it, writes the run folder and its figures, and prints where
+they are. Exit 0 when the run completed, 3 when it failed while simulating
+(the run folder says why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from atm_dnf.errors import InputError
+from atm_dnf.scenario.loader import parse_scenario, read_toml
+from atm_dnf.scenario.model import Scenario
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register the ``run`` subcommand."""
+    parser = subparsers.add_parser(
+        "run",
+        help="simulate one scenario and write its run folder",
+        description="Simulate one scenario and write its run folder (CSV files, manifest, plots).",
+    )
+    parser.add_argument("scenario", type=Path, metavar="SCENARIO", help="scenario TOML file")
+    parser.add_argument("--model", choices=["kinematic", "jsbsim"], help="override simulation.model")
+    parser.add_argument("--out", type=Path, metavar="DIR", help="run folder (default runs/NAME[_MODEL])")
+    parser.add_argument("--seed", type=_non_negative_int, metavar="N", help="override simulation.seed")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.set_defaults(execute=execute)
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def load_with_overrides(path: Path, *, model: str | None = None, seed: int | None = None) -> Scenario:
+    """Read a scenario file, apply CLI overrides to its table, and validate the result."""
+    mapping = read_toml(path)
+    simulation = dict(mapping.get("simulation", {})) if isinstance(mapping.get("simulation", {}), dict) else mapping.get("simulation")
+    if isinstance(simulation, dict):
+        if model is not None:
+            simulation["model"] = model
+            if model == "jsbsim" and "speed_policy" not in simulation:
+                simulation["speed_policy"] = "flyable"
+        if seed is not None:
+            simulation["seed"] = seed
+        mapping = {**mapping, "simulation": simulation}
+    return parse_scenario(mapping, path)
+
+
+def default_out_dir(scenario: Scenario, model_overridden: bool) -> Path:
+    """``runs/<name>`` or ``runs/<name>_<model>`` when the model was overridden."""
+    suffix = f"_{scenario.simulation.model}" if model_overridden else ""
+    return Path("runs") / f"{scenario.name}{suffix}"
+
+
+def execute(args: argparse.Namespace) -> int:
+    """Run the ``run`` subcommand; returns the exit code."""
+    from atm_dnf.runner import execute_run
+
+    scenario = load_with_overrides(args.scenario, model=args.model, seed=args.seed)
+    out = args.out if args.out is not None else default_out_dir(scenario, args.model is not None)
+    if out.exists() and not out.is_dir():
+        raise InputError([f"{out}: --out: expected a folder, got an existing file"])
+    outcome = execute_run(scenario, out, plots=not args.no_plots)
+    print(f"run folder: {outcome.out_dir}")
+    if not args.no_plots:
+        print(f"figures:    {outcome.out_dir / 'plots'}")
+    if outcome.exit_code != 0:
+        sys.stderr.write(f"atm-dnf: run failed: {outcome.reason} (see {outcome.out_dir / 'events.csv'})\n")
+    else:
+        print(f"status:     ok ({outcome.wall_time_s:.1f} s wall time)")
+    return outcome.exit_code

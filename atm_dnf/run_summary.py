@@ -1,0 +1,207 @@
+"""Per-agent and per-pair outcome of one run, computed from its log arrays.
+
+These are the numbers of ``summary.csv`` and ``pairs.csv``; the study metrics
+of :mod:`analysis.metrics` go further and read run folders only.
+
+Arrival: an aircraft has arrived when its centre is within the arrival radius
+of its goal and its elevation and azimuth are within the arrival angle of the
+goal's. ``arrival_time_s`` is the first log sample from which it stays arrived
+to the end of the run (paper policy) or its capture time (flyable policy,
+where the aircraft cannot stay). The arrival radius is
+``simulation.arrival_radius_m`` or, by default, 0.02 workspace radii (paper
+policy) and the capture radius (flyable policy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from atm_dnf.scenario.model import Scenario
+from atm_dnf.state import FloatArray, wrap_angle
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Arrival tolerances of every aircraft: radius [m] (N,) and angle [rad]."""
+
+    radius_m: FloatArray
+    angle_rad: float
+
+
+def arrival_tolerances(scenario: Scenario, capture_radius_m: FloatArray | None) -> Tolerances:
+    """The arrival radius and angle of the scenario's aircraft."""
+    sim = scenario.simulation
+    n = scenario.n_agents
+    if sim.arrival_radius_m is not None:
+        radius = np.full(n, sim.arrival_radius_m)
+    elif capture_radius_m is not None:
+        radius = np.asarray(capture_radius_m, dtype=float)
+    else:
+        radius = np.full(n, 0.02 * scenario.world.radius_m)
+    return Tolerances(radius, float(np.radians(sim.arrival_angle_deg)))
+
+
+def pair_distances(position_m: FloatArray) -> tuple[np.ndarray, FloatArray]:
+    """Centre distances of every pair over time.
+
+    Parameters
+    ----------
+    position_m : ndarray, shape (T, N, 3)
+
+    Returns
+    -------
+    pairs : ndarray of int, shape (P, 2)
+        (a, b) with a < b.
+    distance_m : ndarray, shape (T, P)
+    """
+    n = position_m.shape[1]
+    a, b = np.triu_indices(n, k=1)
+    distance = np.linalg.norm(position_m[:, a, :] - position_m[:, b, :], axis=2)
+    return np.stack([a, b], axis=1), distance
+
+
+def summarise_agents(
+    scenario: Scenario,
+    t_s: FloatArray,
+    position_m: FloatArray,
+    orientation_rad: FloatArray,
+    active: np.ndarray,
+    saturated: np.ndarray,
+    guard_activations: np.ndarray,
+    captured_at_s: FloatArray,
+    tolerances: Tolerances,
+) -> pd.DataFrame:
+    """One row per aircraft: the required columns of ``summary.csv`` and more.
+
+    Parameters
+    ----------
+    t_s : (T,); position_m : (T, N, 3); orientation_rad : (T, N, 3);
+    active, saturated : (T, N) bool; guard_activations : (N,);
+    captured_at_s : (N,) NaN where never captured.
+    """
+    ids = [a.id for a in scenario.agents]
+    n = len(ids)
+    goal = np.array([a.goal_m for a in scenario.agents], dtype=float).reshape(n, 3)
+    goal_att = np.array([a.goal_attitude_rad for a in scenario.agents], dtype=float).reshape(n, 2)
+    rows = []
+    if len(t_s) == 0:
+        return pd.DataFrame({"agent": ids})
+    pos_err = np.linalg.norm(position_m - goal[None], axis=2)  # (T, N)
+    el_err = orientation_rad[:, :, 1] - goal_att[None, :, 0]
+    az_err = wrap_angle(orientation_rad[:, :, 2] - goal_att[None, :, 1])
+    within = (
+        (pos_err <= tolerances.radius_m[None, :])
+        & (np.abs(el_err) <= tolerances.angle_rad)
+        & (np.abs(az_err) <= tolerances.angle_rad)
+    )
+    pairs, dist = pair_distances(position_m)
+    both_active = active[:, pairs[:, 0]] & active[:, pairs[:, 1]]
+    dist_active = np.where(both_active, dist, np.inf)
+    for i, agent_id in enumerate(ids):
+        captured = not np.isnan(captured_at_s[i])
+        if captured:
+            k_arr = int(np.searchsorted(t_s, captured_at_s[i]))
+            k_arr = min(k_arr, len(t_s) - 1)
+            arrived, t_arr = True, float(captured_at_s[i])
+        else:
+            outside = np.flatnonzero(~within[:, i])
+            if len(outside) == 0:
+                k_arr = 0
+            elif outside[-1] < len(t_s) - 1:
+                k_arr = int(outside[-1]) + 1
+            else:
+                k_arr = -1
+            arrived = k_arr >= 0
+            t_arr = float(t_s[k_arr]) if arrived else float("nan")
+        k_final = k_arr if arrived and captured else len(t_s) - 1
+        involved = (pairs[:, 0] == i) | (pairs[:, 1] == i)
+        min_sep = float(np.min(dist_active[:, involved])) if np.any(involved) else float("inf")
+        step = np.linalg.norm(np.diff(position_m[:, i, :], axis=0), axis=1)
+        moving = active[1:, i] | active[:-1, i]
+        rows.append(
+            {
+                "agent": agent_id,
+                "arrived": bool(arrived),
+                "arrival_time_s": t_arr,
+                "final_position_error_m": float(pos_err[k_final, i]),
+                "final_elevation_error_rad": float(el_err[k_final, i]),
+                "final_azimuth_error_rad": float(az_err[k_final, i]),
+                "min_separation_m": min_sep,
+                "path_length_m": float(np.sum(step[moving])),
+                "guard_activations": int(guard_activations[i]),
+                "saturated_fraction": float(np.mean(saturated[:, i])),
+                "left_workspace": bool(
+                    np.any(np.linalg.norm(position_m[:, i, :], axis=1) >= scenario.world.radius_m)
+                ),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def summarise_pairs(
+    scenario: Scenario, t_s: FloatArray, position_m: FloatArray, active: np.ndarray
+) -> pd.DataFrame:
+    """One row per pair: ``agent_a, agent_b, min_distance_m, time_of_min_s, clearance_m, violated``.
+
+    Distances count only while both aircraft are in the encounter.
+    """
+    ids = [a.id for a in scenario.agents]
+    radius = np.array([a.radius_m for a in scenario.agents], dtype=float)
+    columns = ["agent_a", "agent_b", "min_distance_m", "time_of_min_s", "clearance_m", "violated"]
+    if len(ids) < 2 or len(t_s) == 0:
+        return pd.DataFrame(columns=columns)
+    pairs, dist = pair_distances(position_m)
+    both = active[:, pairs[:, 0]] & active[:, pairs[:, 1]]
+    dist = np.where(both, dist, np.inf)
+    k_min = np.argmin(dist, axis=0)
+    rows = []
+    for p, (a, b) in enumerate(pairs):
+        clearance = float(radius[a] + radius[b])
+        d_min = float(dist[k_min[p], p])
+        rows.append(
+            {
+                "agent_a": ids[a],
+                "agent_b": ids[b],
+                "min_distance_m": d_min,
+                "time_of_min_s": float(t_s[k_min[p]]) if np.isfinite(d_min) else float("nan"),
+                "clearance_m": clearance,
+                "violated": bool(d_min < clearance),
+            }
+        )
+    return pd.DataFrame(rows, columns=columns)
+
+
+def separation_events(
+    scenario: Scenario, t_s: FloatArray, position_m: FloatArray, active: np.ndarray
+) -> list[tuple[float, str, str, str]]:
+    """Starts of every loss of clearance and every exit from the workspace.
+
+    Returns
+    -------
+    list of (t_s, agent, kind, detail)
+    """
+    ids = [a.id for a in scenario.agents]
+    radius = np.array([a.radius_m for a in scenario.agents], dtype=float)
+    events: list[tuple[float, str, str, str]] = []
+    if len(t_s) == 0:
+        return events
+    pairs, dist = pair_distances(position_m)
+    for p, (a, b) in enumerate(pairs):
+        clearance = radius[a] + radius[b]
+        inside = (dist[:, p] < clearance) & active[:, a] & active[:, b]
+        starts = np.flatnonzero(inside & ~np.concatenate([[False], inside[:-1]]))
+        for k in starts:
+            events.append(
+                (float(t_s[k]), ids[a], "loss_of_clearance",
+                 f"{ids[a]}-{ids[b]} at {dist[k, p]:.4g} m < clearance {clearance:.4g} m")
+            )
+    norm = np.linalg.norm(position_m, axis=2)
+    for i, agent_id in enumerate(ids):
+        out = (norm[:, i] >= scenario.world.radius_m) & active[:, i]
+        starts = np.flatnonzero(out & ~np.concatenate([[False], out[:-1]]))
+        for k in starts:
+            events.append((float(t_s[k]), agent_id, "left_workspace", f"|q| = {norm[k, i]:.4g} m"))
+    return events

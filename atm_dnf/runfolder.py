@@ -1,0 +1,214 @@
+"""The run folder: the files of ``docs/contracts.md`` written from a RunResult, and read back.
+
+| file | one row per |
+|---|---|
+| ``manifest.json`` | run: resolved scenario, model, seed, versions, wall time, status |
+| ``scenario.toml`` | the resolved scenario as a runnable file |
+| ``states.csv`` | (time, agent) |
+| ``summary.csv`` | agent |
+| ``pairs.csv`` | pair of agents |
+| ``events.csv`` | event |
+| ``traffic.tlog`` | MAVLink packet (MAVLink surveillance only) |
+
+Plots are made from these files by :mod:`analysis.plots` (the CLI's job), so
+the run folder alone is enough to reproduce every figure.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import platform
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from atm_dnf import __version__
+from atm_dnf.run_summary import (
+    arrival_tolerances,
+    separation_events,
+    summarise_agents,
+    summarise_pairs,
+)
+from atm_dnf.scenario.model import Scenario
+from atm_dnf.scenario.writer import scenario_to_toml
+from atm_dnf.simulation import RunResult
+
+STATE_COLUMNS = [
+    "t_s", "agent", "x_m", "y_m", "z_m", "bank_rad", "elevation_rad", "azimuth_rad",
+    "u_mps", "omega_bank_radps", "omega_elevation_radps", "omega_azimuth_radps", "phi",
+    "speed_mps", "active", "saturated", "guard_active", "lyapunov",
+]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RunFolder:
+    """A run folder read back: the manifest and the four tables."""
+
+    path: Path
+    manifest: dict[str, Any]
+    states: pd.DataFrame
+    summary: pd.DataFrame
+    pairs: pd.DataFrame
+    events: pd.DataFrame
+
+
+def states_frame(result: RunResult) -> pd.DataFrame:
+    """``states.csv`` as a DataFrame: T x N rows, time-major."""
+    t_count, n = result.speed_mps.shape if result.speed_mps.size else (0, result.scenario.n_agents)
+    ids = np.array(result.agent_ids, dtype=object)
+    rep = lambda a: np.repeat(a, n)  # noqa: E731
+    flat = lambda a: a.reshape(t_count * n, *a.shape[2:])  # noqa: E731
+    pos, ori, om = flat(result.position_m), flat(result.orientation_rad), flat(result.omega_radps)
+    return pd.DataFrame(
+        {
+            "t_s": rep(result.t_s),
+            "agent": np.tile(ids, t_count),
+            "x_m": pos[:, 0] if t_count else [],
+            "y_m": pos[:, 1] if t_count else [],
+            "z_m": pos[:, 2] if t_count else [],
+            "bank_rad": ori[:, 0] if t_count else [],
+            "elevation_rad": ori[:, 1] if t_count else [],
+            "azimuth_rad": ori[:, 2] if t_count else [],
+            "u_mps": flat(result.u_mps),
+            "omega_bank_radps": om[:, 0] if t_count else [],
+            "omega_elevation_radps": om[:, 1] if t_count else [],
+            "omega_azimuth_radps": om[:, 2] if t_count else [],
+            "phi": flat(result.phi),
+            "speed_mps": flat(result.speed_mps),
+            "active": flat(result.active),
+            "saturated": flat(result.saturated),
+            "guard_active": flat(result.guard_active),
+            "lyapunov": rep(result.lyapunov),
+        },
+        columns=STATE_COLUMNS,
+    )
+
+
+def summary_frame(result: RunResult) -> pd.DataFrame:
+    """``summary.csv``: one row per agent, with message statistics when MAVLink ran."""
+    tol = arrival_tolerances(result.scenario, result.capture_radius_m)
+    df = summarise_agents(
+        result.scenario,
+        result.t_s,
+        result.position_m,
+        result.orientation_rad,
+        result.active,
+        result.saturated,
+        result.guard_activations,
+        result.captured_at_s,
+        tol,
+    )
+    if result.link_stats:
+        df["msgs_sent"] = [s.sent for s in result.link_stats]
+        df["msgs_delivered"] = [s.delivered for s in result.link_stats]
+        df["msgs_dropped"] = [s.dropped for s in result.link_stats]
+        df["msgs_rejected"] = [s.rejected for s in result.link_stats]
+        df["mean_track_age_s"] = [s.mean_track_age_s for s in result.link_stats]
+    return df
+
+
+def events_frame(result: RunResult) -> pd.DataFrame:
+    """``events.csv``: run events plus losses of clearance and workspace exits, by time."""
+    rows = [(e.t_s, e.agent, e.kind, e.detail) for e in result.events]
+    rows += separation_events(result.scenario, result.t_s, result.position_m, result.active)
+    if result.status != "ok" and not any(r[2] == "run_failed" for r in rows):
+        rows.append((float(result.t_s[-1]) if len(result.t_s) else 0.0, "", "run_failed", result.reason))
+    df = pd.DataFrame(rows, columns=["t_s", "agent", "kind", "detail"])
+    return df.sort_values("t_s", kind="stable").reset_index(drop=True)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of the packages that shape a run's numbers."""
+    versions = {"atm_dnf": __version__, "python": platform.python_version()}
+    for name in ("numpy", "scipy", "pandas", "jsbsim", "pymavlink", "matplotlib"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def _jsonable(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    return value
+
+
+def manifest(result: RunResult) -> dict[str, Any]:
+    """``manifest.json`` contents."""
+    sc = result.scenario
+    return {
+        "schema_version": 1,
+        "scenario_name": sc.name,
+        "scenario_source": str(sc.source) if sc.source is not None else None,
+        "model": sc.simulation.model,
+        "speed_policy": sc.simulation.speed_policy,
+        "surveillance": sc.surveillance.kind,
+        "seed": sc.simulation.seed,
+        "status": result.status,
+        "reason": result.reason,
+        "wall_time_s": result.wall_time_s,
+        "simulated_time_s": float(result.t_s[-1]) if len(result.t_s) else 0.0,
+        "guard_activations": int(np.sum(result.guard_activations)),
+        "versions": package_versions(),
+        "scenario": _jsonable(sc),
+    }
+
+
+def write_run_folder(result: RunResult, out_dir: str | Path) -> Path:
+    """Write every file of the run folder (not the plots) and return its path.
+
+    Works for failed runs too: whatever was logged is written, and the manifest
+    and ``events.csv`` say why the run stopped.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    states_frame(result).to_csv(out / "states.csv", index=False)
+    summary_frame(result).to_csv(out / "summary.csv", index=False)
+    summarise_pairs(result.scenario, result.t_s, result.position_m, result.active).to_csv(
+        out / "pairs.csv", index=False
+    )
+    events_frame(result).to_csv(out / "events.csv", index=False)
+    (out / "scenario.toml").write_text(scenario_to_toml(result.scenario), encoding="utf-8")
+    write_tlog = getattr(result.surveillance, "write_tlog", None)
+    if callable(write_tlog):
+        write_tlog(out / "traffic.tlog")
+    # The manifest goes last: its presence marks a complete folder.
+    (out / "manifest.json").write_text(json.dumps(manifest(result), indent=2), encoding="utf-8")
+    return out
+
+
+def read_run_folder(path: str | Path) -> RunFolder:
+    """Read a run folder written by :func:`write_run_folder`."""
+    p = Path(path)
+    return RunFolder(
+        path=p,
+        manifest=json.loads((p / "manifest.json").read_text(encoding="utf-8")),
+        states=pd.read_csv(p / "states.csv"),
+        summary=pd.read_csv(p / "summary.csv"),
+        pairs=pd.read_csv(p / "pairs.csv"),
+        events=pd.read_csv(p / "events.csv", keep_default_na=False),
+    )
+
+
+def scenario_of(result_or_folder: RunResult | RunFolder) -> Scenario | dict[str, Any]:
+    """The scenario of a result, or the manifest's copy of it for a folder."""
+    if isinstance(result_or_folder, RunResult):
+        return result_or_folder.scenario
+    return dict(result_or_folder.manifest["scenario"])

@@ -1,0 +1,65 @@
+"""One run from scenario to run folder: build, run, write (and optionally plot).
+
+The batch runner and the CLI both go through :func:`execute_run`. A run that
+fails while simulating is an outcome, not an exception: its folder is
+written with what was logged and the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from atm_dnf.runfolder import write_run_folder
+from atm_dnf.scenario.model import Scenario
+from atm_dnf.simulation import Simulation
+
+EXIT_OK = 0
+EXIT_RUN_FAILED = 3
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """How one run ended.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` or ``"failed"``.
+    reason : str
+        Why it failed (empty when ok).
+    exit_code : int
+        0 or 3, as the CLI returns it.
+    out_dir : Path
+        The run folder.
+    wall_time_s : float
+    """
+
+    status: str
+    reason: str
+    exit_code: int
+    out_dir: Path
+    wall_time_s: float = 0.0
+
+
+def execute_run(scenario: Scenario, out_dir: str | Path, *, plots: bool = True) -> RunOutcome:
+    """Simulate ``scenario`` and write its run folder to ``out_dir``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    out_dir : path
+        Folder to write (created if needed).
+    plots : bool
+        Also draw the figures into ``out_dir/plots`` (the analysis package
+        is imported only then).
+    """
+    result = Simulation(scenario).run()
+    folder = write_run_folder(result, out_dir)
+    if plots:
+        from analysis.plots import plot_run_folder
+
+        plot_run_folder(folder)
+    code = EXIT_OK if result.status == "ok" else EXIT_RUN_FAILED
+    return RunOutcome(result.status, result.reason, code, folder, result.wall_time_s)
