@@ -22,6 +22,7 @@ EXIT_RUN_FAILED = 3
 COMMAND_MODULES = (
     "atm_dnf.cli.validate",
     "atm_dnf.cli.run",
+    "atm_dnf.cli.generate",
 )
 
 
