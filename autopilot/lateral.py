@@ -19,6 +19,7 @@ from autopilot.pid import PID, RateLimiter, clip, wrap_pi
 from autopilot.types import AirframeState, AutopilotGains, AutopilotLimits
 
 G_MPS2 = 9.80665  # [m/s^2]
+BANK_INTEGRATION_BAND_RAD = math.radians(3.0)  # the bank integrator trims out small errors only
 
 
 class LateralController:
@@ -50,6 +51,7 @@ class LateralController:
             -1.0 - aileron_trim,
             1.0 - aileron_trim,
             integral_limit=0.3,
+            integration_band=BANK_INTEGRATION_BAND_RAD,
         )
         self.bank_command = RateLimiter(limits.max_roll_rate_radps)
         self.saturated = False

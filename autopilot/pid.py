@@ -32,7 +32,9 @@ class PID:
     ``[out_min, out_max]``. The derivative acts on a measured rate (no
     derivative kick on set-point steps). The integrator is frozen whenever the
     output is saturated and the error would drive it further into saturation,
-    and it is always bounded by ``integral_limit`` (in output units).
+    or while ``|error|`` exceeds ``integration_band`` (so a large transient, e.g.
+    rolling into a turn, does not charge it), and it is always bounded by
+    ``integral_limit`` (in output units).
 
     Parameters
     ----------
@@ -42,6 +44,8 @@ class PID:
         Output limits.
     integral_limit : float
         Bound on ``|ki * integral|`` [output units].
+    integration_band : float
+        Integrate only while ``|error|`` is below this [error units].
     """
 
     kp: float
@@ -50,6 +54,7 @@ class PID:
     out_min: float
     out_max: float
     integral_limit: float = math.inf
+    integration_band: float = math.inf
     integral: float = 0.0  # ki * integral of the error, [output units]
     saturated: bool = False
 
@@ -78,7 +83,7 @@ class PID:
         candidate = self.integral + self.ki * error * dt_s
         pushing_up = unclipped >= self.out_max and error > 0.0
         pushing_down = unclipped <= self.out_min and error < 0.0
-        if not (pushing_up or pushing_down):
+        if not (pushing_up or pushing_down) and abs(error) < self.integration_band:
             self.integral = clip(candidate, -self.integral_limit, self.integral_limit)
         raw = feedforward + self.kp * error + self.integral - self.kd * rate
         out = clip(raw, self.out_min, self.out_max)
