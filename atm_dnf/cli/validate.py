@@ -2,8 +2,8 @@
 
 Prints ``FILE: ok (N agents)`` per valid scenario and returns 0; otherwise
 collects the problems of every file into one :class:`InputError` (exit 2, one
-line per problem on stderr). Aircraft profiles (a path under ``aircraft/`` or
-a file with a top-level ``[jsbsim]`` table) are checked by
+line per problem on stderr). Aircraft profiles (a file directly in a folder
+named ``aircraft/``, or one with a top-level ``[jsbsim]`` table) are checked by
 ``atm_dnf.aircraft_profiles.load_profile`` when that module provides it.
 """
 
@@ -45,7 +45,7 @@ def _profile_loader() -> Any | None:
 
 def _looks_like_profile(path: Path) -> bool:
     """A path under ``aircraft/`` or a TOML file with a top-level ``[jsbsim]`` table."""
-    if "aircraft" in path.resolve().parent.parts:
+    if path.resolve().parent.name == "aircraft":
         return True
     try:
         with path.open("rb") as handle:
