@@ -1,0 +1,414 @@
+"""Airspace metrics of one run, computed from its run folder's tables only.
+
+Pipeline position: ``run folder --analysis--> metrics`` (the batch reports
+collect them). Inputs are the DataFrames of :mod:`atm_dnf.runfolder`
+(``states.csv``, ``summary.csv``) and the manifest's resolved scenario; the
+simulator is never imported.
+
+Definitions (NED frame: horizontal = (x, y), vertical = z):
+
+* **separation** of a pair at an instant: 3D distance between centres,
+  horizontal distance, vertical distance ``|dz|``. Minima are taken over
+  the log samples where both aircraft are active *and* over the straight
+  segments between consecutive samples (closed-form closest approach of
+  linear relative motion), so two straight tracks give their exact closest
+  approach whatever the log rate.
+* **loss of separation** against a minimum (H, V): horizontal < H *and*
+  vertical < V; against the DNF clearance: 3D distance < r_a + r_b. An
+  *event* is a maximal run of consecutive log samples in loss; its
+  *duration* counts each sample in loss as held until the next sample
+  (error at most one log period per event boundary).
+* **severity** of a loss: the largest normalised intrusion over the event,
+  ``1 - d / (r_a + r_b)`` for the clearance, ``min(1 - h/H, 1 - v/V)`` for
+  a cylinder: 0 at the boundary, 1 at coincident centres (0 when no loss).
+* **time to goal**: the run's ``arrival_time_s`` (NaN if not arrived).
+* **path stretch**: flown path length (while active) over the straight
+  line from the start to the goal.
+* **control effort**: ``effort_omega_rad2ps`` = integral of ``|omega|^2``
+  over the active time, the commanded Euler rates held between log samples
+  (rad^2/s); ``effort_speed_mps`` =
+  total variation ``sum |u_{k+1} - u_k|`` of the commanded speed (m/s).
+* **time saturated**: log periods in which the envelope clipped a command [s].
+* **kinematic vs 6-DOF deviation**: RMS and maximum of the 3D position
+  difference between two runs of one scenario, on their common log times.
+* **links** (MAVLink runs): delivery ratio = delivered / (delivered +
+  dropped + rejected) over all receivers; mean track age = mean of the
+  receivers' ``mean_track_age_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+FT_M = 0.3048  # [m] per foot
+NM_M = 1852.0  # [m] per nautical mile
+
+
+@dataclass(frozen=True)
+class SeparationMinimum:
+    """A separation standard.
+
+    Attributes
+    ----------
+    name : str
+        Column-name tag (``los_<name>_count`` ...).
+    horizontal_m, vertical_m : float or None
+        Cylinder radius and half-height [m]; both None = the DNF clearance
+        sphere of radius ``r_a + r_b``.
+    """
+
+    name: str
+    horizontal_m: float | None = None
+    vertical_m: float | None = None
+
+
+MINIMA: Mapping[str, SeparationMinimum] = MappingProxyType(
+    {
+        "dnf": SeparationMinimum("dnf"),
+        "icao": SeparationMinimum("icao", 5.0 * NM_M, 1000.0 * FT_M),
+        "do365": SeparationMinimum("do365", 4000.0 * FT_M, 450.0 * FT_M),
+        "nmac": SeparationMinimum("nmac", 500.0 * FT_M, 100.0 * FT_M),
+    }
+)
+"""The selectable minima: DNF clearance, ICAO 5 NM / 1000 ft, DO-365 well clear
+4000 ft / 450 ft, NMAC 500 ft / 100 ft."""
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """``states.csv`` as arrays (T log samples x N agents).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (T,)
+    agents : list of str, length N
+    position_m : ndarray, shape (T, N, 3)
+    active, saturated : ndarray of bool, shape (T, N)
+    u_mps : ndarray, shape (T, N)
+    omega_radps : ndarray, shape (T, N, 3)
+    """
+
+    t_s: np.ndarray
+    agents: list[str]
+    position_m: np.ndarray
+    active: np.ndarray
+    saturated: np.ndarray
+    u_mps: np.ndarray
+    omega_radps: np.ndarray
+
+    @property
+    def dt_s(self) -> np.ndarray:
+        """Sample-and-hold weight of each sample [s], shape (T,): ``t[k+1] - t[k]``, 0 for the last.
+
+        A logged value is taken to hold until the next sample, so integrals
+        are left Riemann sums over the logged interval.
+        """
+        if len(self.t_s) < 2:
+            return np.zeros(len(self.t_s))
+        return np.append(np.diff(self.t_s), 0.0)
+
+
+def tracks_from_states(states: pd.DataFrame, agents: Sequence[str] | None = None) -> Tracks:
+    """Reshape ``states.csv`` (time-major, one row per (time, agent)) into arrays.
+
+    Parameters
+    ----------
+    states : DataFrame
+        Columns ``t_s, agent, x_m, y_m, z_m, u_mps, omega_*_radps`` and
+        optionally ``active``, ``saturated``.
+    agents : sequence of str, optional
+        Agent order; default: order of first appearance.
+    """
+    ids = list(agents) if agents is not None else list(dict.fromkeys(states["agent"].astype(str)))
+    df = states.assign(agent=states["agent"].astype(str))
+    df = df.set_index(["t_s", "agent"]).sort_index()
+    t = np.unique(states["t_s"].to_numpy(dtype=float))
+    full = pd.MultiIndex.from_product([t, ids], names=["t_s", "agent"])
+    df = df.reindex(full)
+    n_t, n = len(t), len(ids)
+
+    def col(name: str, fill: float) -> np.ndarray:
+        if name not in df:
+            return np.full((n_t, n), fill)
+        return df[name].to_numpy(dtype=float, na_value=fill).reshape(n_t, n)
+
+    pos = np.stack([col("x_m", np.nan), col("y_m", np.nan), col("z_m", np.nan)], axis=-1)
+    present = np.all(np.isfinite(pos), axis=-1)
+    active = (col("active", 1.0) > 0.5) & present
+    omega = np.stack(
+        [col(f"omega_{k}_radps", 0.0) for k in ("bank", "elevation", "azimuth")], axis=-1
+    )
+    return Tracks(
+        t_s=t,
+        agents=ids,
+        position_m=pos,
+        active=active,
+        saturated=col("saturated", 0.0) > 0.5,
+        u_mps=col("u_mps", 0.0),
+        omega_radps=omega,
+    )
+
+
+def _segment_min(rel: np.ndarray, ok: np.ndarray) -> tuple[float, float]:
+    """Minimum norm of piecewise-linear ``rel`` (T, D) over samples/segments where ``ok``.
+
+    Returns (minimum, fractional sample index of the minimum); (inf, nan) if never ok.
+    """
+    best, where = math.inf, math.nan
+    norms = np.linalg.norm(rel, axis=-1)
+    if np.any(ok):
+        k = int(np.argmin(np.where(ok, norms, np.inf)))
+        best, where = float(norms[k]), float(k)
+    seg = ok[:-1] & ok[1:]
+    if np.any(seg):
+        a, b = rel[:-1][seg], rel[1:][seg]
+        d = b - a
+        dd = np.einsum("kd,kd->k", d, d)
+        s = np.clip(-np.einsum("kd,kd->k", a, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        s = np.where(dd > 0, s, 0.0)
+        m = np.linalg.norm(a + s[:, None] * d, axis=-1)
+        j = int(np.argmin(m))
+        if m[j] < best:
+            best, where = float(m[j]), float(np.flatnonzero(seg)[j] + s[j])
+    return best, where
+
+
+def _events(mask: np.ndarray) -> int:
+    """Number of maximal runs of True in a boolean series."""
+    if mask.size == 0:
+        return 0
+    return int(mask[0]) + int(np.sum(mask[1:] & ~mask[:-1]))
+
+
+def pair_metrics(
+    tracks: Tracks,
+    radius_m: Mapping[str, float],
+    minima: Sequence[SeparationMinimum] = tuple(MINIMA.values()),
+) -> pd.DataFrame:
+    """One row per pair of agents: separation minima and losses of separation.
+
+    Columns: ``agent_a, agent_b, clearance_m, min_distance_m, time_of_min_s,
+    min_horizontal_m, min_vertical_m`` and, for every minimum ``<name>``,
+    ``los_<name>_count, los_<name>_duration_s, los_<name>_severity``.
+    """
+    rows = []
+    n = len(tracks.agents)
+    dt = tracks.dt_s
+    t = tracks.t_s
+    for a in range(n):
+        for b in range(a + 1, n):
+            ida, idb = tracks.agents[a], tracks.agents[b]
+            clearance = float(radius_m[ida]) + float(radius_m[idb])
+            rel = tracks.position_m[:, b] - tracks.position_m[:, a]
+            ok = tracks.active[:, a] & tracks.active[:, b]
+            rel = np.where(ok[:, None], rel, 0.0)
+            d_min, k_min = _segment_min(rel, ok)
+            h_min, _ = _segment_min(rel[:, :2], ok)
+            v_min, _ = _segment_min(rel[:, 2:], ok)
+            if math.isfinite(k_min):
+                k0 = math.floor(k_min)
+                k1 = min(k0 + 1, len(t) - 1)
+                t_min = float(t[k0] + (k_min - k0) * (t[k1] - t[k0]))
+            else:
+                t_min = math.nan
+            row: dict[str, Any] = {
+                "agent_a": ida,
+                "agent_b": idb,
+                "clearance_m": clearance,
+                "min_distance_m": d_min if math.isfinite(d_min) else math.nan,
+                "time_of_min_s": t_min,
+                "min_horizontal_m": h_min if math.isfinite(h_min) else math.nan,
+                "min_vertical_m": v_min if math.isfinite(v_min) else math.nan,
+            }
+            d3 = np.linalg.norm(rel, axis=-1)
+            dh = np.linalg.norm(rel[:, :2], axis=-1)
+            dv = np.abs(rel[:, 2])
+            for m in minima:
+                if m.horizontal_m is None or m.vertical_m is None:
+                    intrusion = 1.0 - d3 / clearance
+                else:
+                    intrusion = np.minimum(1.0 - dh / m.horizontal_m, 1.0 - dv / m.vertical_m)
+                loss = ok & (intrusion > 0.0)
+                row[f"los_{m.name}_count"] = _events(loss)
+                row[f"los_{m.name}_duration_s"] = float(np.sum(dt[loss]))
+                row[f"los_{m.name}_severity"] = (
+                    float(np.max(intrusion[loss])) if loss.any() else 0.0
+                )
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def agent_metrics(
+    tracks: Tracks,
+    goal_m: Mapping[str, Sequence[float]],
+    summary: pd.DataFrame | None = None,
+) -> pd.DataFrame:
+    """One row per agent: time to goal, path stretch, control effort, time saturated.
+
+    Parameters
+    ----------
+    tracks : Tracks
+    goal_m : mapping agent -> 3 floats
+        Goal positions, NED [m].
+    summary : DataFrame, optional
+        ``summary.csv`` (``arrived``, ``arrival_time_s``).
+    """
+    dt = tracks.dt_s
+    arrived: dict[str, bool] = {}
+    arrival: dict[str, float] = {}
+    if summary is not None and "agent" in summary:
+        for _, r in summary.iterrows():
+            arrived[str(r["agent"])] = bool(r.get("arrived", False))
+            arrival[str(r["agent"])] = float(r.get("arrival_time_s", math.nan))
+    rows = []
+    for i, ident in enumerate(tracks.agents):
+        act = tracks.active[:, i]
+        pos = tracks.position_m[:, i]
+        seg = act[:-1]
+        step = np.linalg.norm(np.diff(np.where(act[:, None], pos, 0.0), axis=0), axis=-1)
+        path = float(np.sum(step[seg & act[1:]]))
+        first = int(np.argmax(act)) if act.any() else 0
+        straight = float(np.linalg.norm(np.asarray(goal_m[ident], dtype=float) - pos[first]))
+        omega2 = np.sum(tracks.omega_radps[:, i] ** 2, axis=-1)
+        du = np.abs(np.diff(tracks.u_mps[:, i]))
+        ok_arrived = arrived.get(ident, False)
+        rows.append(
+            {
+                "agent": ident,
+                "arrived": ok_arrived,
+                "time_to_goal_s": arrival.get(ident, math.nan) if ok_arrived else math.nan,
+                "path_length_m": path,
+                "straight_line_m": straight,
+                "path_stretch": path / straight if straight > 0 else math.nan,
+                "effort_omega_rad2ps": float(np.sum((omega2 * dt)[act])),
+                "effort_speed_mps": float(np.sum(du[seg & act[1:]])),
+                "time_saturated_s": float(np.sum(dt[act & tracks.saturated[:, i]])),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def link_metrics(summary: pd.DataFrame) -> dict[str, float]:
+    """Delivery ratio and mean track age from ``summary.csv`` (NaN without MAVLink)."""
+    if "msgs_delivered" not in summary:
+        return {"delivery_ratio": math.nan, "mean_track_age_s": math.nan}
+    delivered = float(summary["msgs_delivered"].sum())
+    lost = sum(float(summary[c].sum()) for c in ("msgs_dropped", "msgs_rejected") if c in summary)
+    total = delivered + lost
+    age = summary["mean_track_age_s"] if "mean_track_age_s" in summary else pd.Series(dtype=float)
+    return {
+        "delivery_ratio": delivered / total if total > 0 else math.nan,
+        "mean_track_age_s": float(age.mean()) if age.notna().any() else math.nan,
+    }
+
+
+def model_deviation(states_a: pd.DataFrame, states_b: pd.DataFrame) -> pd.DataFrame:
+    """Per agent: RMS, maximum and final 3D position difference of two runs [m].
+
+    Compared on the log times present in both (``t_s`` rounded to 1 ns) while
+    the agent is active in both.
+    """
+    cols = ["t_s", "agent", "x_m", "y_m", "z_m"]
+    a = states_a[cols + (["active"] if "active" in states_a else [])].copy()
+    b = states_b[cols + (["active"] if "active" in states_b else [])].copy()
+    for df in (a, b):
+        df["t_key"] = np.round(df["t_s"].to_numpy(dtype=float), 9)
+        df["agent"] = df["agent"].astype(str)
+        if "active" not in df:
+            df["active"] = True
+    m = a.merge(b, on=["t_key", "agent"], suffixes=("_a", "_b"))
+    m = m[m["active_a"].astype(bool) & m["active_b"].astype(bool)]
+    diff = m[["x_m_a", "y_m_a", "z_m_a"]].to_numpy() - m[["x_m_b", "y_m_b", "z_m_b"]].to_numpy()
+    m = m.assign(dev=np.linalg.norm(diff, axis=1)).sort_values(["agent", "t_key"])
+    rows = []
+    for ident, g in m.groupby("agent", sort=False):
+        dev = g["dev"].to_numpy()
+        rows.append(
+            {
+                "agent": ident,
+                "rms_deviation_m": float(np.sqrt(np.mean(dev**2))),
+                "max_deviation_m": float(np.max(dev)),
+                "final_deviation_m": float(dev[-1]),
+            }
+        )
+    return pd.DataFrame(
+        rows, columns=["agent", "rms_deviation_m", "max_deviation_m", "final_deviation_m"]
+    )
+
+
+def scenario_agents(manifest: Mapping[str, Any]) -> tuple[dict[str, float], dict[str, list[float]]]:
+    """(radius by agent [m], goal by agent [m]) from a run manifest's resolved scenario."""
+    agents = manifest["scenario"]["agents"]
+    radius = {str(a["id"]): float(a["radius_m"]) for a in agents}
+    goal = {str(a["id"]): [float(v) for v in a["goal_m"]] for a in agents}
+    return radius, goal
+
+
+def run_metrics(
+    states: pd.DataFrame,
+    summary: pd.DataFrame,
+    manifest: Mapping[str, Any],
+    minima: Sequence[SeparationMinimum] = tuple(MINIMA.values()),
+) -> dict[str, float]:
+    """Flat per-run metrics (the numeric columns of ``batch_summary.csv``).
+
+    Keys: ``min_separation_m``, ``min_separation_norm`` (over the pair's
+    clearance), ``min_horizontal_m``, ``min_vertical_m``; per minimum
+    ``los_<name>_count`` / ``_duration_s`` (sums over pairs), ``_severity``
+    (max) and ``_pairs`` (pairs with a loss); ``arrived_fraction``,
+    ``time_to_goal_mean_s``, ``time_to_goal_max_s``, ``path_stretch_mean``,
+    ``path_stretch_max`` (over arrived agents), ``effort_omega_rad2ps``,
+    ``effort_speed_mps`` (means over agents), ``time_saturated_s`` (total),
+    ``delivery_ratio``, ``mean_track_age_s``, ``simulated_time_s``.
+    """
+    radius, goal = scenario_agents(manifest)
+    ids = [str(a["id"]) for a in manifest["scenario"]["agents"]]
+    tracks = tracks_from_states(states, ids)
+    pairs = pair_metrics(tracks, radius, minima)
+    agents = agent_metrics(tracks, goal, summary)
+    out: dict[str, float] = {}
+    if len(pairs):
+        out["min_separation_m"] = float(pairs["min_distance_m"].min())
+        out["min_separation_norm"] = float((pairs["min_distance_m"] / pairs["clearance_m"]).min())
+        out["min_horizontal_m"] = float(pairs["min_horizontal_m"].min())
+        out["min_vertical_m"] = float(pairs["min_vertical_m"].min())
+    else:
+        for k in ("min_separation_m", "min_separation_norm", "min_horizontal_m", "min_vertical_m"):
+            out[k] = math.nan
+    for m in minima:
+        count = pairs[f"los_{m.name}_count"] if len(pairs) else pd.Series(dtype=float)
+        out[f"los_{m.name}_count"] = float(count.sum())
+        out[f"los_{m.name}_duration_s"] = (
+            float(pairs[f"los_{m.name}_duration_s"].sum()) if len(pairs) else 0.0
+        )
+        out[f"los_{m.name}_severity"] = (
+            float(pairs[f"los_{m.name}_severity"].max()) if len(pairs) else 0.0
+        )
+        out[f"los_{m.name}_pairs"] = float((count > 0).sum())
+    arrived = agents[agents["arrived"]]
+    out["arrived_fraction"] = float(agents["arrived"].mean()) if len(agents) else math.nan
+    out["time_to_goal_mean_s"] = _mean(arrived["time_to_goal_s"])
+    out["time_to_goal_max_s"] = _max(arrived["time_to_goal_s"])
+    out["path_stretch_mean"] = _mean(arrived["path_stretch"])
+    out["path_stretch_max"] = _max(arrived["path_stretch"])
+    out["effort_omega_rad2ps"] = _mean(agents["effort_omega_rad2ps"])
+    out["effort_speed_mps"] = _mean(agents["effort_speed_mps"])
+    out["time_saturated_s"] = float(agents["time_saturated_s"].sum())
+    out.update(link_metrics(summary))
+    out["simulated_time_s"] = float(tracks.t_s[-1]) if len(tracks.t_s) else 0.0
+    return out
+
+
+def _mean(s: pd.Series) -> float:
+    return float(s.mean()) if s.notna().any() else math.nan
+
+
+def _max(s: pd.Series) -> float:
+    return float(s.max()) if s.notna().any() else math.nan
