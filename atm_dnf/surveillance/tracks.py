@@ -24,7 +24,9 @@ class TrackTable:
     Attributes
     ----------
     position_m : ndarray, shape (N, N, 3)
-        ``[i, j]`` = position of j as known to i, NED [m].
+        ``[i, j]`` = position of j as known to i, NED [m]. MAVLink surveillance
+        may append G columns (shape (N, N + G, ...) for every array) for
+        transmitters outside the fleet; columns ``0..N-1`` are always the fleet.
     orientation_rad : ndarray, shape (N, N, 3)
         (bank, elevation, azimuth) of j as known to i [rad]. Elevation and
         azimuth are those of j's velocity vector, so that
@@ -48,17 +50,25 @@ class TrackTable:
 
     def __post_init__(self) -> None:
         n = self.valid.shape[0]
-        check_shape("position_m", self.position_m, (n, n, 3))
-        check_shape("orientation_rad", self.orientation_rad, (n, n, 3))
-        check_shape("speed_mps", self.speed_mps, (n, n))
-        check_shape("radius_m", self.radius_m, (n, n))
-        check_shape("age_s", self.age_s, (n, n))
-        check_shape("valid", self.valid, (n, n))
+        # Columns beyond N (MAVLink surveillance only) are unregistered transmitters.
+        m = self.valid.shape[1] if self.valid.ndim == 2 and self.valid.shape[1] > n else n
+        check_shape("position_m", self.position_m, (n, m, 3))
+        check_shape("orientation_rad", self.orientation_rad, (n, m, 3))
+        check_shape("speed_mps", self.speed_mps, (n, m))
+        check_shape("radius_m", self.radius_m, (n, m))
+        check_shape("age_s", self.age_s, (n, m))
+        check_shape("valid", self.valid, (n, m))
 
     @property
     def n_agents(self) -> int:
         """Number of aircraft N."""
         return int(self.valid.shape[0])
+
+    @property
+    def n_tracks(self) -> int:
+        """Number of track columns: N, plus the slots for unregistered transmitters
+        (e.g. a ghost intruder) that MAVLink surveillance may add after them."""
+        return int(self.valid.shape[1])
 
     @staticmethod
     def from_truth(truth: FleetState, radius_m: FloatArray) -> TrackTable:

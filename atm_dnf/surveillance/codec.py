@@ -1,0 +1,459 @@
+"""Aircraft state <-> MAVLink 2 bytes (pymavlink's ``common`` dialect, used directly).
+
+Where it sits: :class:`Broadcaster` turns the states of a group of aircraft
+into one datagram each (ATTITUDE followed by ADSB_VEHICLE, or by
+GLOBAL_POSITION_INT); :func:`interpret` turns the messages a receiver accepted
+back into :class:`Report` objects in the scenario's NED frame, and
+:func:`merge_reports` combines the reports of one datagram into the
+:class:`StateUpdate` that a track store applies. Field conversions are the
+tested functions of :mod:`atm_dnf.surveillance.fields`; frames are
+:class:`atm_dnf.geodesy.LocalFrame`.
+
+What the messages carry:
+
+* ADSB_VEHICLE (default): ICAO address, callsign, lat/lon [degE7], geometric
+  altitude [mm], course over ground [cdeg], horizontal speed [cm/s, uint16],
+  vertical speed [cm/s, int16, positive UP], flags (valid coords, altitude,
+  heading, velocity, vertical velocity, callsign; SIMULATED). It has no time
+  stamp: the measurement time comes from the ATTITUDE of the same datagram.
+* GLOBAL_POSITION_INT (option): time_boot_ms, lat/lon, altitude MSL and above
+  the scenario origin [mm], vx/vy/vz [cm/s, int16, NED so vz positive DOWN],
+  heading [cdeg].
+* ATTITUDE (always): time_boot_ms, roll/pitch/yaw = the paper's (bank,
+  elevation, azimuth) of the body [rad, float32]; the rates are not
+  estimated and are sent as NaN.
+
+``time_boot_ms`` is the simulated time since the start of the run: every
+aircraft "boots" at t = 0 (a common GNSS time base), so a receiver can age
+a report exactly to 1 ms.
+
+Quantisation bound of a decoded position (half an LSB of each field, exact
+geodesy): north 0.56 cm, east 0.56 cm * cos(lat0), down 0.5 mm; velocity
+components 0.5 cm/s each, plus 0.005 deg of course on the horizontal part for
+ADSB_VEHICLE. :func:`position_quantisation_bound_m` gives the number.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import common
+
+from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame
+from atm_dnf.state import FloatArray
+from atm_dnf.surveillance import fields
+from atm_dnf.surveillance.signing import (
+    DEFAULT_EPOCH_UNIX_S,
+    MALFORMED,
+    Rejection,
+    SecureMAVLink,
+    packet_signature_fields,
+    signing_timestamp,
+)
+
+ADSB_VEHICLE = "ADSB_VEHICLE"
+GLOBAL_POSITION_INT = "GLOBAL_POSITION_INT"
+ATTITUDE = "ATTITUDE"
+POSITION_MESSAGES = (ADSB_VEHICLE, GLOBAL_POSITION_INT)
+
+COMPONENT_ID = common.MAV_COMP_ID_AUTOPILOT1
+ADSB_FLAGS = (
+    common.ADSB_FLAGS_VALID_COORDS
+    | common.ADSB_FLAGS_VALID_ALTITUDE
+    | common.ADSB_FLAGS_VALID_HEADING
+    | common.ADSB_FLAGS_VALID_VELOCITY
+    | common.ADSB_FLAGS_VALID_CALLSIGN
+    | common.ADSB_FLAGS_SIMULATED
+    | common.ADSB_FLAGS_VERTICAL_VELOCITY_VALID
+)
+_NEED_POSITION = common.ADSB_FLAGS_VALID_COORDS | common.ADSB_FLAGS_VALID_ALTITUDE
+_NEED_VELOCITY = common.ADSB_FLAGS_VALID_VELOCITY | common.ADSB_FLAGS_VALID_HEADING
+MAX_ABS_ANGLE_RAD = 10.0  # [rad] larger decoded ATTITUDE angles are garbage
+
+
+def position_quantisation_bound_m(lat0_deg: float) -> FloatArray:
+    """Worst-case |error| of a decoded position per NED axis [m], shape (3,).
+
+    Half an LSB of lat/lon (5e-8 deg) on the WGS-84 meridian and prime-vertical
+    radii at ``lat0_deg``, and half a millimetre of altitude.
+    """
+    s = np.sin(np.radians(lat0_deg))
+    w = np.sqrt(1.0 - WGS84_E2 * s * s)
+    meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3  # [m / rad]
+    prime = WGS84_A_M / w  # [m / rad]
+    half_lsb_rad = np.radians(0.5 / fields.DEGE7_PER_DEG)
+    return np.array(
+        [meridian * half_lsb_rad, prime * np.cos(np.radians(lat0_deg)) * half_lsb_rad, 0.5e-3]
+    )
+
+
+@dataclass(frozen=True)
+class Identity:
+    """Who transmits: MAVLink system id, ICAO address, callsign."""
+
+    system_id: int
+    icao: int
+    callsign: bytes
+
+    @staticmethod
+    def for_aircraft(system_id: int, name: str) -> Identity:
+        """The identity of a fleet aircraft (ICAO derived from its system id)."""
+        return Identity(system_id, fields.icao_address(system_id), fields.callsign_field(name))
+
+
+@dataclass(frozen=True)
+class Datagram:
+    """One broadcast of one transmitter: the packets in order, and field saturation.
+
+    Attributes
+    ----------
+    system_id : int
+        Transmitter's system id.
+    packets : tuple of bytes
+        Raw MAVLink 2 packets (ATTITUDE first, then the position message).
+    saturated : bool
+        Some velocity/position field was clipped to its range.
+    """
+
+    system_id: int
+    packets: tuple[bytes, ...]
+    saturated: bool
+
+    @property
+    def data(self) -> bytes:
+        """The datagram payload: the packets back to back."""
+        return b"".join(self.packets)
+
+
+class Broadcaster:
+    """Encodes the states of a group of transmitters (the fleet, or an intruder).
+
+    Parameters
+    ----------
+    identities : sequence of Identity
+        One per transmitter, in the order of the state arrays.
+    frame : LocalFrame
+        Scenario NED frame.
+    message : str
+        ``"ADSB_VEHICLE"`` or ``"GLOBAL_POSITION_INT"`` (each with ATTITUDE).
+    key : bytes or None
+        Signing key; None sends unsigned packets.
+    epoch_unix_s : float
+        UNIX time of simulated t = 0 [s] (signing timestamps).
+    timestamp_offset_s : float
+        Added to the signing clock [s] (an intruder forging future timestamps).
+    """
+
+    def __init__(
+        self,
+        identities: Sequence[Identity],
+        frame: LocalFrame,
+        message: str = ADSB_VEHICLE,
+        *,
+        key: bytes | None = None,
+        epoch_unix_s: float = DEFAULT_EPOCH_UNIX_S,
+        timestamp_offset_s: float = 0.0,
+    ) -> None:
+        if message not in POSITION_MESSAGES:
+            raise ValueError(f"message: expected one of {POSITION_MESSAGES}, got {message!r}")
+        self.identities = tuple(identities)
+        self.frame = frame
+        self.message = message
+        self.epoch_unix_s = epoch_unix_s
+        self.timestamp_offset_s = timestamp_offset_s
+        self._links = [
+            SecureMAVLink(ident.system_id, COMPONENT_ID, key=key, sign_outgoing=key is not None)
+            for ident in self.identities
+        ]
+
+    def encode(
+        self,
+        t_s: float,
+        index: Sequence[int],
+        position_m: FloatArray,
+        velocity_mps: FloatArray,
+        attitude_rad: FloatArray,
+    ) -> list[Datagram]:
+        """One datagram per transmitter in ``index``.
+
+        Parameters
+        ----------
+        t_s : float
+            Simulated time of the state [s].
+        index : sequence of int, length M
+            Which transmitters (rows of ``identities``) send.
+        position_m : ndarray, shape (M, 3)
+            Positions, NED [m].
+        velocity_mps : ndarray, shape (M, 3)
+            Velocities, NED [m/s].
+        attitude_rad : ndarray, shape (M, 3)
+            (bank, elevation, azimuth) of the body [rad].
+        """
+        m = len(index)
+        if m == 0:
+            return []
+        lat, lon, alt = self.frame.ned_to_geodetic(np.asarray(position_m, dtype=float))
+        lat_q = fields.lat_to_dege7(lat)
+        lon_q = fields.lon_to_dege7(lon)
+        alt_q = fields.m_to_mm(alt)
+        v = np.asarray(velocity_mps, dtype=float)
+        att = np.asarray(attitude_rad, dtype=float)
+        t_ms = int(fields.s_to_ms_u32(t_s))
+        ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
+        sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
+        if self.message == ADSB_VEHICLE:
+            hor_q = fields.speed_to_cmps_u16(np.hypot(v[:, 0], v[:, 1]))
+            ver_q = fields.adsb_ver_velocity(v[:, 2])
+            course = np.where(
+                np.hypot(v[:, 0], v[:, 1]) > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2]
+            )
+            hdg = fields.azimuth_to_cdeg(course)
+            sat = sat | hor_q.saturated | ver_q.saturated
+        else:
+            vel_q = fields.velocity_to_cmps_i16(v)
+            rel_q = fields.m_to_mm(-np.asarray(position_m, dtype=float)[:, 2])
+            hdg = fields.azimuth_to_cdeg(att[:, 2])
+            sat = sat | np.any(vel_q.saturated, axis=1) | rel_q.saturated
+        out: list[Datagram] = []
+        for row, k in enumerate(index):
+            link = self._links[k]
+            ident = self.identities[k]
+            if link.signing.sign_outgoing:
+                link.signing.timestamp = max(link.signing.timestamp, ts)
+            roll, pitch, yaw = (float(a) for a in att[row])
+            att_msg = common.MAVLink_attitude_message(
+                t_ms, roll, pitch, yaw, float("nan"), float("nan"), float("nan")
+            )
+            if self.message == ADSB_VEHICLE:
+                pos_msg: Any = common.MAVLink_adsb_vehicle_message(
+                    ident.icao,
+                    int(lat_q.value[row]),
+                    int(lon_q.value[row]),
+                    common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+                    int(alt_q.value[row]),
+                    int(hdg[row]),
+                    int(hor_q.value[row]),
+                    int(ver_q.value[row]),
+                    ident.callsign,
+                    common.ADSB_EMITTER_TYPE_UAV,
+                    0,
+                    ADSB_FLAGS,
+                    0,
+                )
+            else:
+                pos_msg = common.MAVLink_global_position_int_message(
+                    t_ms,
+                    int(lat_q.value[row]),
+                    int(lon_q.value[row]),
+                    int(alt_q.value[row]),
+                    int(rel_q.value[row]),
+                    int(vel_q.value[row, 0]),
+                    int(vel_q.value[row, 1]),
+                    int(vel_q.value[row, 2]),
+                    int(hdg[row]),
+                )
+            out.append(
+                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), bool(sat[row]))
+            )
+        return out
+
+
+@dataclass(frozen=True)
+class Report:
+    """What one accepted message says, in SI units and the scenario frame.
+
+    Attributes
+    ----------
+    system_id, component_id : int
+        Header identity of the packet.
+    kind : str
+        Message type name.
+    signature : tuple (stream, timestamp) or None
+        ``((link_id, system_id, component_id), timestamp)`` of a signed packet.
+    t_meas_s : float or None
+        Measurement time from ``time_boot_ms`` [s] (None for ADSB_VEHICLE).
+    position_m, velocity_mps : ndarray, shape (3,), or None
+        NED position [m] and velocity [m/s] (position messages).
+    attitude_rad : ndarray, shape (3,), or None
+        (bank, elevation, azimuth) [rad] (ATTITUDE).
+    icao : int or None
+        ICAO address (ADSB_VEHICLE).
+    """
+
+    system_id: int
+    component_id: int
+    kind: str
+    signature: tuple[tuple[int, int, int], int] | None
+    t_meas_s: float | None = None
+    position_m: FloatArray | None = None
+    velocity_mps: FloatArray | None = None
+    attitude_rad: FloatArray | None = None
+    icao: int | None = None
+
+
+def _signature_of(msg: Any) -> tuple[tuple[int, int, int], int] | None:
+    fields_ = packet_signature_fields(msg.get_msgbuf())
+    if fields_ is None:
+        return None
+    link_id, ts = fields_
+    return (link_id, msg.get_srcSystem(), msg.get_srcComponent()), ts
+
+
+def interpret(
+    batches: Sequence[Sequence[Any]], frame: LocalFrame
+) -> tuple[list[list[Report]], list[list[Rejection]]]:
+    """Turn accepted pymavlink messages into Reports (one geodesy call for all).
+
+    Parameters
+    ----------
+    batches : sequence of sequences of pymavlink messages
+        Usually one batch per datagram.
+    frame : LocalFrame
+        Scenario NED frame.
+
+    Returns
+    -------
+    reports, rejections : list (per batch) of lists
+        Messages of other types are ignored; position or attitude messages
+        with impossible values (lat beyond 90 deg, non-finite angles, missing
+        validity flags) are rejected as ``malformed``.
+    """
+    reports: list[list[Report | None]] = [[] for _ in batches]
+    rejections: list[list[Rejection]] = [[] for _ in batches]
+    geo_rows: list[tuple[int, int, Any]] = []  # (batch, slot in reports, msg)
+    geo: list[tuple[int, int, int]] = []
+    for b, batch in enumerate(batches):
+        for msg in batch:
+            kind = msg.get_type()
+            sysid = int(msg.get_srcSystem())
+            if kind == ATTITUDE:
+                att = np.array([msg.roll, msg.pitch, msg.yaw], dtype=float)
+                if not (np.all(np.isfinite(att)) and np.all(np.abs(att) <= MAX_ABS_ANGLE_RAD)):
+                    rejections[b].append(Rejection(MALFORMED, "ATTITUDE angle", sysid))
+                    continue
+                reports[b].append(
+                    Report(
+                        sysid,
+                        int(msg.get_srcComponent()),
+                        kind,
+                        _signature_of(msg),
+                        t_meas_s=float(fields.ms_to_s(msg.time_boot_ms)),
+                        attitude_rad=att,
+                    )
+                )
+            elif kind in POSITION_MESSAGES:
+                if kind == ADSB_VEHICLE:
+                    ok = (msg.flags & _NEED_POSITION) == _NEED_POSITION
+                    ok = ok and (
+                        not (msg.flags & common.ADSB_FLAGS_VALID_HEADING)
+                        or bool(fields.cdeg_valid(msg.heading))
+                    )
+                    alt = msg.altitude
+                else:
+                    ok = msg.hdg == fields.UINT16_MAX or bool(fields.cdeg_valid(msg.hdg))
+                    alt = msg.alt
+                if not (ok and bool(fields.dege7_valid(msg.lat, msg.lon))):
+                    rejections[b].append(Rejection(MALFORMED, f"{kind} fields", sysid))
+                    continue
+                geo_rows.append((b, len(reports[b]), msg))
+                geo.append((msg.lat, msg.lon, alt))
+                reports[b].append(None)
+    if geo:
+        g = np.array(geo, dtype=float)
+        ned = frame.geodetic_to_ned(
+            fields.dege7_to_deg(g[:, 0]), fields.dege7_to_deg(g[:, 1]), fields.mm_to_m(g[:, 2])
+        )
+        for row, (b, slot, msg) in enumerate(geo_rows):
+            reports[b][slot] = _position_report(msg, ned[row])
+    clean = [[r for r in batch if r is not None] for batch in reports]
+    return clean, rejections
+
+
+def _position_report(msg: Any, position_m: FloatArray) -> Report:
+    kind = msg.get_type()
+    if kind == ADSB_VEHICLE:
+        vel = np.zeros(3)
+        if (msg.flags & _NEED_VELOCITY) == _NEED_VELOCITY:
+            speed = float(fields.cmps_to_mps(msg.hor_velocity))
+            course = float(fields.cdeg_to_azimuth(msg.heading))
+            vel[0], vel[1] = speed * np.cos(course), speed * np.sin(course)
+        if msg.flags & common.ADSB_FLAGS_VERTICAL_VELOCITY_VALID:
+            vel[2] = float(fields.adsb_ver_velocity_to_down(msg.ver_velocity))
+        return Report(
+            int(msg.get_srcSystem()),
+            int(msg.get_srcComponent()),
+            kind,
+            _signature_of(msg),
+            position_m=np.asarray(position_m, dtype=float),
+            velocity_mps=vel,
+            icao=int(msg.ICAO_address),
+        )
+    vel = np.array(
+        [
+            float(fields.cmps_to_mps(msg.vx)),
+            float(fields.cmps_to_mps(msg.vy)),
+            float(fields.gpi_vz_to_down(msg.vz)),
+        ]
+    )
+    return Report(
+        int(msg.get_srcSystem()),
+        int(msg.get_srcComponent()),
+        kind,
+        _signature_of(msg),
+        t_meas_s=float(fields.ms_to_s(msg.time_boot_ms)),
+        position_m=np.asarray(position_m, dtype=float),
+        velocity_mps=vel,
+    )
+
+
+@dataclass(frozen=True)
+class StateUpdate:
+    """Everything one datagram told a receiver about one transmitter.
+
+    ``t_position_s`` is the measurement time of the position report (from its
+    own ``time_boot_ms``, else from the ATTITUDE of the same datagram, else
+    the reception time); ``t_attitude_s`` that of the attitude.
+    """
+
+    system_id: int
+    t_position_s: float | None
+    position_m: FloatArray | None
+    velocity_mps: FloatArray | None
+    t_attitude_s: float | None
+    attitude_rad: FloatArray | None
+    icao: int | None
+
+
+def merge_reports(reports: Sequence[Report], t_receive_s: float) -> list[StateUpdate]:
+    """Combine the accepted reports of one datagram into one update per system id."""
+    by_id: dict[int, dict[str, Any]] = {}
+    for r in reports:
+        d = by_id.setdefault(r.system_id, {})
+        if r.attitude_rad is not None:
+            d["att"] = r
+        else:
+            d["pos"] = r
+    updates: list[StateUpdate] = []
+    for sysid, d in by_id.items():
+        att: Report | None = d.get("att")
+        pos: Report | None = d.get("pos")
+        t_pos: float | None = None
+        if pos is not None:
+            t_pos = pos.t_meas_s
+            if t_pos is None:
+                t_pos = att.t_meas_s if att is not None else t_receive_s
+        updates.append(
+            StateUpdate(
+                sysid,
+                t_pos,
+                None if pos is None else pos.position_m,
+                None if pos is None else pos.velocity_mps,
+                None if att is None else att.t_meas_s,
+                None if att is None else att.attitude_rad,
+                None if pos is None else pos.icao,
+            )
+        )
+    return updates

@@ -1,0 +1,527 @@
+"""MAVLink 2 surveillance: the planner sees only what arrived over the channel.
+
+Where it sits: the simulation calls :meth:`MavlinkSurveillance.update` on
+every physics tick and :meth:`MavlinkSurveillance.tracks` on every planner
+tick (surveillance kind ``"mavlink"``, in-memory transport).
+
+One broadcast instant (every ``physics_hz / rate_hz`` ticks):
+
+1. every active aircraft adds its navigation noise (per sender, see
+   :mod:`atm_dnf.surveillance.channel`) to its true state and encodes one
+   datagram (ATTITUDE + ADSB_VEHICLE or GLOBAL_POSITION_INT, signed if the
+   scenario signs) with its own pymavlink ``MAVLink`` object (system id =
+   agent index + 1);
+2. the datagram is **decoded once** (parse, CRC, signature verification,
+   geodesy) by a shared verifier that has the key but applies no timestamp
+   rule;
+3. the channel decides the fate of every link; each delivered copy is queued
+   for its arrival time;
+4. at arrival, the receiver applies its own replay rule
+   (:class:`atm_dnf.surveillance.signing.ReplayGuard`) to the verified
+   packets and stores the rest in its row of the :class:`TrackStore`.
+
+Because verification and decoding are stateless and the replay rule is per
+receiver, this equals parsing every copy with a separate pymavlink decoder per
+receiver (``decode_per_receiver=True``, kept as the reference and tested
+against the shared path).
+
+Intruders (:mod:`atm_dnf.surveillance.intruders`) transmit through the same
+receive path. Every packet transmitted is recorded for ``traffic.tlog``
+(:meth:`write_tlog`).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from atm_dnf.errors import InputError, problem
+from atm_dnf.geodesy import LocalFrame
+from atm_dnf.scenario.model import Scenario, SurveillanceSettings
+from atm_dnf.state import BoolArray, FleetState, FloatArray
+from atm_dnf.surveillance.channel import BLOCKED, LOST, OUT_OF_RANGE, ChannelModel
+from atm_dnf.surveillance.codec import (
+    POSITION_MESSAGES,
+    Broadcaster,
+    Datagram,
+    Identity,
+    Report,
+    interpret,
+    merge_reports,
+    position_quantisation_bound_m,
+)
+from atm_dnf.surveillance.intruders import Intruder
+from atm_dnf.surveillance.signing import (
+    DEFAULT_EPOCH_UNIX_S,
+    REPLAY,
+    Rejection,
+    ReplayGuard,
+    SecureMAVLink,
+    key_from_passphrase,
+)
+from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, SurveillanceEvent, TrackTable
+from atm_dnf.surveillance.trackstore import TrackStore
+
+MAX_FLEET = 199  # system ids 1..199 for the fleet; 200..255 left to other transmitters
+ARRIVAL_EPS_S = 1e-9  # [s] a copy due at t is delivered at the tick whose time is t
+
+
+@dataclass
+class _Transmission:
+    """One datagram on the air, decoded once."""
+
+    datagram: Datagram
+    reports: list[Report]
+    rejections: list[Rejection]
+    intruder: int | None  # index into the intruder list, None for the fleet
+
+    @property
+    def n_packets(self) -> int:
+        return len(self.datagram.packets)
+
+
+@dataclass
+class _Counters:
+    sent_by_intruders: int = 0
+    spoofed_accepted: int = 0
+    spoofed_rejected: int = 0
+    saturated_broadcasts: int = 0
+    events_dropped: int = 0
+    extra: dict[str, int] = field(default_factory=dict)
+
+
+class MavlinkSurveillance(Surveillance):
+    """Tracks decoded from MAVLink 2 broadcasts over a modelled channel.
+
+    Parameters
+    ----------
+    settings : SurveillanceSettings
+        Message type, rates, channel, signing, intruders.
+    agent_ids : sequence of str, length N
+        Aircraft names (callsigns); index k has system id k + 1.
+    radius_m : ndarray, shape (N,)
+        Protected radii [m] (registry data, not transmitted).
+    frame : LocalFrame
+        Scenario NED frame (geodetic origin).
+    physics_hz : int
+        Physics rate [Hz]; ``rate_hz`` must divide it.
+    seed : int
+        Seed of the channel's generators (``scenario.simulation.seed``).
+    link_mask : ndarray of bool, shape (N, N), optional
+        ``[j, i]`` False blocks every message from j to i.
+    decode_per_receiver : bool
+        Reference mode: every receiver parses its own copy with its own
+        pymavlink decoder (slow; for tests).
+    epoch_unix_s : float
+        UNIX time of simulated t = 0 [s] (tlog time stamps, signing clock).
+    max_events : int
+        Events kept between two :meth:`drain_events` calls; more are counted.
+    """
+
+    def __init__(
+        self,
+        settings: SurveillanceSettings,
+        *,
+        agent_ids: Sequence[str],
+        radius_m: FloatArray,
+        frame: LocalFrame,
+        physics_hz: int,
+        seed: int = 0,
+        link_mask: BoolArray | None = None,
+        decode_per_receiver: bool = False,
+        epoch_unix_s: float = DEFAULT_EPOCH_UNIX_S,
+        max_events: int = 10_000,
+    ) -> None:
+        self.settings = settings
+        self.agent_ids = tuple(agent_ids)
+        n = len(self.agent_ids)
+        if not 1 <= n <= MAX_FLEET:
+            raise ValueError(
+                f"agents: MAVLink surveillance supports 1..{MAX_FLEET} aircraft, got {n}"
+            )
+        if settings.message not in POSITION_MESSAGES:
+            raise ValueError(
+                f"message: expected one of {POSITION_MESSAGES}, got {settings.message!r}"
+            )
+        period = physics_hz / settings.rate_hz
+        if not (settings.rate_hz > 0 and abs(period - round(period)) < 1e-9 and round(period) >= 1):
+            raise ValueError(f"rate_hz {settings.rate_hz} does not divide physics_hz {physics_hz}")
+        self.n_agents = n
+        self.radius_m = np.asarray(radius_m, dtype=float)
+        self.frame = frame
+        self.physics_hz = int(physics_hz)
+        self.period_ticks = round(period)
+        self.seed = int(seed)
+        self.link_mask = None if link_mask is None else np.asarray(link_mask, dtype=bool).copy()
+        self.decode_per_receiver = decode_per_receiver
+        self.epoch_unix_s = float(epoch_unix_s)
+        self.max_events = int(max_events)
+        self.key = key_from_passphrase(settings.key_passphrase) if settings.signing else None
+        self.identities = [
+            Identity.for_aircraft(k + 1, name) for k, name in enumerate(self.agent_ids)
+        ]
+        ghost_ids = {s.system_id for s in settings.intruders if s.kind == "ghost"}
+        self.n_foreign = len(ghost_ids)
+        self._radius_table = np.broadcast_to(
+            np.concatenate([self.radius_m, np.full(self.n_foreign, float(np.max(self.radius_m)))])[
+                None, :
+            ],
+            (n, n + self.n_foreign),
+        ).copy()
+        self._init_state()
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, **kwargs: Any) -> MavlinkSurveillance:
+        """Build from a validated scenario (keyword arguments as for the constructor)."""
+        problems = _check_scenario(scenario)
+        if problems:
+            raise InputError(problems)
+        w = scenario.world
+        return cls(
+            scenario.surveillance,
+            agent_ids=[a.id for a in scenario.agents],
+            radius_m=np.array([a.radius_m for a in scenario.agents], dtype=float),
+            frame=LocalFrame(w.origin_lat_deg, w.origin_lon_deg, w.origin_alt_m),
+            physics_hz=scenario.simulation.physics_hz,
+            seed=scenario.simulation.seed,
+            **kwargs,
+        )
+
+    # --- state -------------------------------------------------------------------------
+
+    def _init_state(self) -> None:
+        n = self.n_agents
+        s = self.settings
+        self.channel = ChannelModel(s, n, self.seed, self.link_mask)
+        self.broadcaster = Broadcaster(
+            self.identities, self.frame, s.message, key=self.key, epoch_unix_s=self.epoch_unix_s
+        )
+        self.intruders = [
+            Intruder.build(
+                spec,
+                agent_ids=self.agent_ids,
+                frame=self.frame,
+                message=s.message,
+                physics_hz=self.physics_hz,
+                epoch_unix_s=self.epoch_unix_s,
+            )
+            for spec in s.intruders
+        ]
+        self.store = TrackStore(
+            [ident.system_id for ident in self.identities], range(n), self.n_foreign
+        )
+        self._verifier = SecureMAVLink(key=self.key, guard=None)
+        self._guards = [ReplayGuard() for _ in range(n)]
+        self._decoders = [SecureMAVLink(key=self.key, guard=ReplayGuard()) for _ in range(n)]
+        self._queue: list[tuple[float, int, int, _Transmission]] = []
+        self._seq = itertools.count()
+        self._stats = [LinkStatistics() for _ in range(n)]
+        self._age_sum_s = np.zeros(n)  # [s] sum of valid track ages at the planner ticks
+        self._age_samples = np.zeros(n, dtype=np.int64)
+        self._events: list[SurveillanceEvent] = []
+        self._counters = _Counters()
+        self._tlog = bytearray()
+        self._listening = np.ones(n, dtype=bool)
+        self._last_tick: int | None = None
+        self._prev_valid = np.zeros((n, n + self.n_foreign), dtype=bool)
+        self._spoof_seen: set[tuple[int, int]] = set()
+        self._saturation_seen: set[int] = set()
+
+    def reset(self, truth: FleetState, t_s: float) -> None:
+        """Forget everything and make the first broadcast at ``t_s`` [s]."""
+        if truth.n_agents != self.n_agents:
+            raise ValueError(f"truth: expected {self.n_agents} aircraft, got {truth.n_agents}")
+        self._init_state()
+        tick = round(t_s * self.physics_hz)
+        self.update(tick, t_s, truth)
+
+    def update(self, tick: int, t_s: float, truth: FleetState) -> None:
+        """Broadcast if due at physics tick ``tick`` and deliver what has arrived by ``t_s``."""
+        if tick != self._last_tick:
+            self._last_tick = tick
+            self._listening = truth.active.copy()
+            if tick % self.period_ticks == 0:
+                self._broadcast(t_s, truth)
+            for k, intruder in enumerate(self.intruders):
+                if intruder.due(tick, t_s):
+                    self._transmit_intruder(k, intruder, t_s, truth)
+        self._deliver_until(t_s)
+
+    def tracks(self, t_s: float) -> TrackTable:
+        """Track table at ``t_s`` [s], shape (N, N + G): dead-reckoned if configured."""
+        self._deliver_until(t_s)
+        s = self.settings
+        pos, orient, speed, age, valid = self.store.build(
+            t_s, dead_reckoning=s.dead_reckoning, max_age_s=s.max_age_s
+        )
+        self._age_sum_s += np.where(valid, age, 0.0).sum(axis=1)
+        self._age_samples += valid.sum(axis=1)
+        expired = self._prev_valid & ~valid & self._listening[:, None]
+        if expired.any():
+            for i, j in zip(*np.nonzero(expired & self.store.has_position), strict=True):
+                self._event(
+                    t_s, int(i), "track_expired", f"track of {self._slot_name(int(i), int(j))}"
+                )
+        self._prev_valid = valid
+        return TrackTable(pos, orient, speed, self._radius_table.copy(), age, valid)
+
+    # --- transmit ---------------------------------------------------------------------
+
+    def _record(self, t_s: float, datagram: Datagram) -> None:
+        stamp = struct.pack(">Q", round((self.epoch_unix_s + t_s) * 1e6))
+        for packet in datagram.packets:
+            self._tlog += stamp
+            self._tlog += packet
+
+    def _decode_once(self, datagrams: list[Datagram], intruder: int | None) -> list[_Transmission]:
+        parsed = [self._verifier.parse_datagram(d.data) for d in datagrams]
+        reports, bad = interpret([p[0] for p in parsed], self.frame)
+        return [
+            _Transmission(d, reports[k], parsed[k][1] + bad[k], intruder)
+            for k, d in enumerate(datagrams)
+        ]
+
+    def _broadcast(self, t_s: float, truth: FleetState) -> None:
+        n = self.n_agents
+        pos_err, vel_err = self.channel.sender_noise()
+        sending = truth.active.copy()
+        fate = self.channel.fate(truth.position_m, sending, truth.active)
+        senders = np.flatnonzero(sending)
+        if senders.size == 0:
+            return
+        datagrams = self.broadcaster.encode(
+            t_s,
+            senders.tolist(),
+            truth.position_m[senders] + pos_err[senders],
+            truth.velocity_mps[senders] + vel_err[senders],
+            truth.orientation_rad[senders],
+        )
+        transmissions = (
+            [_Transmission(d, [], [], None) for d in datagrams]
+            if self.decode_per_receiver
+            else self._decode_once(datagrams, None)
+        )
+        for j, tx in zip(senders.tolist(), transmissions, strict=True):
+            self._record(t_s, tx.datagram)
+            self._stats[j].sent += tx.n_packets
+            if tx.datagram.saturated:
+                self._counters.saturated_broadcasts += 1
+                if j not in self._saturation_seen:
+                    self._saturation_seen.add(j)
+                    self._event(
+                        t_s, j, "field_saturated", "a field of its broadcast hit its range limit"
+                    )
+            for i in range(n):
+                code = int(fate.code[j, i])
+                if code in (LOST, OUT_OF_RANGE, BLOCKED):
+                    self._stats[i].dropped += tx.n_packets
+                elif code == 0:
+                    self._push(t_s + float(fate.delay_s[j, i]), i, tx)
+
+    def _transmit_intruder(self, k: int, intruder: Intruder, t_s: float, truth: FleetState) -> None:
+        datagram = intruder.transmit(t_s, truth)
+        self._record(t_s, datagram)
+        self._counters.sent_by_intruders += len(datagram.packets)
+        tx = (
+            _Transmission(datagram, [], [], k)
+            if self.decode_per_receiver
+            else self._decode_once([datagram], k)[0]
+        )
+        for i in range(self.n_agents):
+            if self._listening[i]:
+                self._push(t_s + self.settings.latency_s, i, tx)
+
+    def _push(self, arrival_s: float, receiver: int, tx: _Transmission) -> None:
+        heapq.heappush(self._queue, (arrival_s, next(self._seq), receiver, tx))
+
+    # --- receive ----------------------------------------------------------------------
+
+    def _deliver_until(self, t_s: float) -> None:
+        q = self._queue
+        while q and q[0][0] <= t_s + ARRIVAL_EPS_S:
+            _, _, receiver, tx = heapq.heappop(q)
+            if self._listening[receiver]:
+                self._receive(receiver, tx, t_s)
+
+    def _receive(self, r: int, tx: _Transmission, t_s: float) -> None:
+        """Receiver ``r`` processes its copy of ``tx`` at time ``t_s``."""
+        if self.decode_per_receiver:
+            messages, rejections = self._decoders[r].parse_datagram(tx.datagram.data)
+            reports_b, bad = interpret([messages], self.frame)
+            reports, rejections = reports_b[0], rejections + bad[0]
+        else:
+            reports, rejections = self.receive_verified(self._guards[r], tx.reports, tx.rejections)
+        updates = merge_reports(reports, t_s)
+        accepted = len(reports)
+        for u in updates:
+            reason = self.store.apply(r, u)
+            if reason is not None:
+                n_packets = sum(1 for rep in reports if rep.system_id == u.system_id)
+                accepted -= n_packets
+                rejections = [*rejections, *([Rejection(reason, reason, u.system_id)] * n_packets)]
+        st = self._stats[r]
+        st.delivered += accepted
+        st.rejected += len(rejections)
+        for rej in rejections:
+            sysid = "?" if rej.system_id is None else str(rej.system_id)
+            self._event(t_s, r, f"rejected_{rej.reason}", f"system id {sysid}: {rej.detail}")
+        if tx.intruder is not None:
+            if accepted > 0:
+                self._counters.spoofed_accepted += accepted
+                key = (r, tx.intruder)
+                if key not in self._spoof_seen:
+                    self._spoof_seen.add(key)
+                    spec = self.intruders[tx.intruder].spec
+                    self._event(
+                        t_s,
+                        r,
+                        "spoof_accepted",
+                        f"{spec.kind} intruder {tx.intruder} (system id "
+                        f"{self.intruders[tx.intruder].identity.system_id}) accepted",
+                    )
+            self._counters.spoofed_rejected += len(rejections)
+
+    def inject(self, receiver: int, data: bytes, t_s: float) -> None:
+        """Hand raw bytes to ``receiver`` now, as if they had just arrived over the air
+        (fuzzing, replaying recorded traffic). Never raises on garbage."""
+        datagram = Datagram(0, (bytes(data),), False)
+        tx = (
+            _Transmission(datagram, [], [], None)
+            if self.decode_per_receiver
+            else self._decode_once([datagram], None)[0]
+        )
+        self._receive(receiver, tx, t_s)
+
+    @staticmethod
+    def receive_verified(
+        guard: ReplayGuard | None, reports: list[Report], rejections: list[Rejection]
+    ) -> tuple[list[Report], list[Rejection]]:
+        """Apply one receiver's replay rule to reports decoded by the shared verifier.
+
+        Reports of signed packets pass only if ``guard`` accepts their
+        timestamp (with no key there is no guard and every report passes).
+        """
+        if guard is None:
+            return reports, rejections
+        kept: list[Report] = []
+        out = list(rejections)
+        for rep in reports:
+            if rep.signature is not None and not guard.accept(*rep.signature):
+                out.append(Rejection(REPLAY, "replay packet", rep.system_id))
+            else:
+                kept.append(rep)
+        return kept, out
+
+    # --- reporting --------------------------------------------------------------------
+
+    def _slot_name(self, receiver: int, slot: int) -> str:
+        if slot < self.n_agents:
+            return self.agent_ids[slot]
+        sysid = int(self.store.foreign_ids[receiver, slot - self.n_agents])
+        return f"unregistered system id {sysid}"
+
+    def _event(self, t_s: float, agent: int, kind: str, detail: str) -> None:
+        if len(self._events) >= self.max_events:
+            self._counters.events_dropped += 1
+            return
+        self._events.append(SurveillanceEvent(float(t_s), agent, kind, detail))
+
+    def statistics(self) -> list[LinkStatistics]:
+        """Per aircraft: packets sent by it; delivered/dropped/rejected addressed to it;
+        mean age of its valid tracks at the planner ticks."""
+        return [
+            LinkStatistics(
+                sent=s.sent,
+                delivered=s.delivered,
+                dropped=s.dropped,
+                rejected=s.rejected,
+                track_age_sum_s=float(self._age_sum_s[i]),
+                track_age_samples=int(self._age_samples[i]),
+            )
+            for i, s in enumerate(self._stats)
+        ]
+
+    def drain_events(self) -> list[SurveillanceEvent]:
+        """Events since the last call (rejections, expired tracks, accepted spoofs,
+        saturated fields), oldest first."""
+        events, self._events = self._events, []
+        if self._counters.events_dropped:
+            events.append(
+                SurveillanceEvent(
+                    events[-1].t_s if events else 0.0,
+                    -1,
+                    "events_suppressed",
+                    f"{self._counters.events_dropped} further events not kept",
+                )
+            )
+            self._counters.events_dropped = 0
+        return events
+
+    def tlog_bytes(self) -> bytes:
+        """Every packet transmitted so far (fleet and intruders) in .tlog format:
+        ``[uint64 big-endian UNIX time in us][raw packet]`` per packet."""
+        return bytes(self._tlog)
+
+    def write_tlog(self, path: str | Path) -> Path:
+        """Write :meth:`tlog_bytes` to ``path`` (``traffic.tlog`` in a run folder)."""
+        out = Path(path)
+        out.write_bytes(self._tlog)
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        """Settings and totals for the run manifest."""
+        s = self.settings
+        bound = position_quantisation_bound_m(self.frame.lat0_deg)
+        return {
+            "kind": "mavlink",
+            "transport": "memory",
+            "message": s.message,
+            "rate_hz": s.rate_hz,
+            "signing": s.signing,
+            "noise": "per sender",
+            "position_quantisation_bound_m": [float(b) for b in bound],
+            "intruders": len(self.intruders),
+            "packets_sent_by_intruders": self._counters.sent_by_intruders,
+            "spoofed_packets_accepted": self._counters.spoofed_accepted,
+            "spoofed_packets_rejected": self._counters.spoofed_rejected,
+            "saturated_broadcasts": self._counters.saturated_broadcasts,
+            "tlog_bytes": len(self._tlog),
+        }
+
+
+def _check_scenario(scenario: Scenario) -> list[str]:
+    """MAVLink-specific problems the generic loader cannot know about."""
+    src = scenario.source or "<scenario>"
+    s = scenario.surveillance
+    out: list[str] = []
+    n = scenario.n_agents
+    if n > MAX_FLEET:
+        out.append(
+            problem(src, "agents", f"at most {MAX_FLEET} aircraft with MAVLink surveillance", n)
+        )
+    ids = [a.id for a in scenario.agents]
+    for k, spec in enumerate(s.intruders):
+        key = f"surveillance.intruders[{k}]"
+        if spec.kind == "ghost" and 1 <= spec.system_id <= n:
+            out.append(
+                problem(
+                    src,
+                    f"{key}.system_id",
+                    f"a system id outside the fleet's 1..{n}",
+                    spec.system_id,
+                )
+            )
+        if spec.kind == "ghost" and not 1 <= spec.system_id <= 255:
+            out.append(problem(src, f"{key}.system_id", "1..255", spec.system_id))
+        if spec.kind == "false_position" and spec.target not in ids:
+            out.append(problem(src, f"{key}.target", f"one of the agent ids {ids}", spec.target))
+        if spec.kind not in ("ghost", "false_position"):
+            out.append(problem(src, f"{key}.kind", '"ghost" or "false_position"', spec.kind))
+    return out

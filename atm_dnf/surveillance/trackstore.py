@@ -1,0 +1,180 @@
+"""What each receiver has decoded so far, and the track rows built from it.
+
+Where it sits: a :class:`TrackStore` holds, for R receivers and S sender
+slots, the newest decoded position report and attitude report; it is the only
+state the planner's tracks come from. :class:`MavlinkSurveillance` keeps one
+store with a row per aircraft; a single-aircraft process of the UDP transport
+keeps a store with one row.
+
+Slots ``0..N-1`` are the fleet (system id ``k + 1`` is slot ``k``); slots
+``N..N+G-1`` are taken, per receiver and first come first served, by
+transmitters that are not in the fleet (unregistered traffic such as a ghost
+intruder), which get the largest protected radius of the fleet.
+
+Building a track (vectorised over receivers and slots):
+
+* age = t - t_position (never negative; ``time_boot_ms`` has 1 ms resolution);
+  valid iff a position report exists, age <= ``max_age_s`` and the slot is not
+  the receiver's own;
+* position = reported position (+ velocity * age if dead reckoning is on);
+* direction and speed from the reported velocity v: elevation and azimuth of
+  v and speed |v|; if the reported body attitude points against v (the paper's
+  kinematic law may fly backwards) the speed is -|v| and the angles are those
+  of -v, so that speed * J(elevation, azimuth) = v always; if v = 0 the angles
+  are the attitude's. Bank is the attitude's roll (0 without attitude).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
+from atm_dnf.surveillance.codec import StateUpdate
+from atm_dnf.surveillance.fields import icao_address
+
+# Rejection reasons decided by the store
+OWN_ID = "own_system_id"
+UNKNOWN_SENDER = "unknown_sender"
+IDENTITY_MISMATCH = "identity_mismatch"
+
+AGE_EPS_S = 1e-9  # [s] float slack in the age comparisons
+
+
+class TrackStore:
+    """Newest reports of S senders at R receivers.
+
+    Parameters
+    ----------
+    fleet_system_ids : sequence of int, length N
+        System id of every fleet aircraft (slot order).
+    own_slots : sequence of int, length R
+        Fleet slot of each receiver (never a valid track for it).
+    n_foreign : int
+        Number of slots for unregistered transmitters (G).
+    """
+
+    def __init__(
+        self, fleet_system_ids: Sequence[int], own_slots: Sequence[int], n_foreign: int = 0
+    ) -> None:
+        self.fleet_system_ids = tuple(int(s) for s in fleet_system_ids)
+        self.n_fleet = len(self.fleet_system_ids)
+        self.n_foreign = int(n_foreign)
+        self.own_slots = np.asarray(own_slots, dtype=np.int64)
+        r, s = len(self.own_slots), self.n_fleet + self.n_foreign
+        self.n_receivers, self.n_slots = r, s
+        self._slot_of = {sid: k for k, sid in enumerate(self.fleet_system_ids)}
+        self._icao = {sid: icao_address(sid) for sid in self.fleet_system_ids}
+        self.foreign_ids = np.zeros((r, self.n_foreign), dtype=np.int64)  # 0 = free slot
+        self.has_position = np.zeros((r, s), dtype=bool)
+        self.t_position_s = np.full((r, s), -np.inf)
+        self.position_m = np.zeros((r, s, 3))
+        self.velocity_mps = np.zeros((r, s, 3))
+        self.has_attitude = np.zeros((r, s), dtype=bool)
+        self.t_attitude_s = np.full((r, s), -np.inf)
+        self.attitude_rad = np.zeros((r, s, 3))
+        self._own = np.zeros((r, s), dtype=bool)
+        self._own[np.arange(r), self.own_slots] = True
+        self.version = 0  # bumped by every stored report (caches the derived angles)
+        self._derived: tuple[int, FloatArray, FloatArray] | None = None
+
+    def slot(self, receiver: int, system_id: int, *, allocate: bool = True) -> int | None:
+        """Slot of ``system_id`` at ``receiver`` (allocating a foreign slot if free)."""
+        k = self._slot_of.get(system_id)
+        if k is not None:
+            return k
+        row = self.foreign_ids[receiver]
+        hit = np.flatnonzero(row == system_id)
+        if hit.size:
+            return self.n_fleet + int(hit[0])
+        if not allocate:
+            return None
+        free = np.flatnonzero(row == 0)
+        if free.size == 0:
+            return None
+        row[free[0]] = system_id
+        return self.n_fleet + int(free[0])
+
+    def apply(self, receiver: int, update: StateUpdate) -> str | None:
+        """Store ``update`` at ``receiver`` unless older than what is held.
+
+        Returns
+        -------
+        str or None
+            A rejection reason (own system id, unknown sender without a free
+            slot, ICAO address not matching the system id), or None.
+        """
+        k = self._slot_of.get(update.system_id)
+        if k is not None:
+            if k == self.own_slots[receiver]:
+                return OWN_ID
+            if update.icao is not None and update.icao != self._icao[update.system_id]:
+                return IDENTITY_MISMATCH
+        else:
+            k = self.slot(receiver, update.system_id)
+            if k is None:
+                return UNKNOWN_SENDER
+        if update.position_m is not None and update.t_position_s is not None:
+            if update.t_position_s >= self.t_position_s[receiver, k]:
+                self.version += 1
+                self.has_position[receiver, k] = True
+                self.t_position_s[receiver, k] = update.t_position_s
+                self.position_m[receiver, k] = update.position_m
+                self.velocity_mps[receiver, k] = (
+                    update.velocity_mps if update.velocity_mps is not None else 0.0
+                )
+        if update.attitude_rad is not None and update.t_attitude_s is not None:
+            if update.t_attitude_s >= self.t_attitude_s[receiver, k]:
+                self.version += 1
+                self.has_attitude[receiver, k] = True
+                self.t_attitude_s[receiver, k] = update.t_attitude_s
+                self.attitude_rad[receiver, k] = update.attitude_rad
+        return None
+
+    def build(
+        self, t_s: float, *, dead_reckoning: bool, max_age_s: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
+        """Track arrays at time ``t_s`` [s].
+
+        Returns
+        -------
+        position_m : ndarray, shape (R, S, 3)
+        orientation_rad : ndarray, shape (R, S, 3)
+            (bank, elevation, azimuth); speed * J(elevation, azimuth) is the
+            reported velocity.
+        speed_mps : ndarray, shape (R, S)
+        age_s : ndarray, shape (R, S)
+            ``inf`` where nothing was received.
+        valid : ndarray of bool, shape (R, S)
+        """
+        has = self.has_position
+        age = np.where(has, np.maximum(t_s - self.t_position_s, 0.0), np.inf)
+        valid = has & (age <= max_age_s + AGE_EPS_S) & ~self._own
+        if dead_reckoning:
+            pos = self.position_m + self.velocity_mps * np.where(has, age, 0.0)[..., None]
+        else:
+            pos = self.position_m.copy()
+        orientation, speed = self._orientation_and_speed()
+        return pos, orientation.copy(), speed.copy(), age, valid
+
+    def _orientation_and_speed(self) -> tuple[FloatArray, FloatArray]:
+        """(bank, elevation, azimuth) (R, S, 3) and signed speed (R, S), cached per version."""
+        if self._derived is not None and self._derived[0] == self.version:
+            return self._derived[1], self._derived[2]
+        v = self.velocity_mps
+        speed = np.linalg.norm(v, axis=-1)
+        att = self.attitude_rad
+        fwd = forward_unit_vector(att[..., 1], att[..., 2])
+        backwards = self.has_attitude & (speed > 0.0) & (np.sum(fwd * v, axis=-1) < 0.0)
+        d = np.where(backwards[..., None], -v, v)
+        elevation = np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1]))
+        azimuth = np.arctan2(d[..., 1], d[..., 0])
+        still = speed == 0.0
+        elevation = np.where(still, np.where(self.has_attitude, att[..., 1], 0.0), elevation)
+        azimuth = np.where(still, np.where(self.has_attitude, att[..., 2], 0.0), azimuth)
+        bank = np.where(self.has_attitude, att[..., 0], 0.0)
+        orientation = np.stack([bank, elevation, azimuth], axis=-1)
+        signed_speed = np.where(backwards, -speed, speed)
+        self._derived = (self.version, orientation, signed_speed)
+        return orientation, signed_speed
