@@ -124,7 +124,7 @@ class Autopilot:
             gamma_corr = clip(math.atan(below / (v * g.vertical_track_time_s)), -bound, bound)
         gamma_target = clip(ref.gamma_rad + gamma_corr, -lim.max_descent_rad, lim.max_climb_rad)
         bank_cmd = self.lateral.bank_target(
-            ref.course_rad, ref.course_rate_radps, course_corr, airframe, dt_s
+            ref.course_rad, ref.course_rate_radps, course_corr, airframe, dt_s, ref.gamma_rate_radps
         )
         aileron, rudder = self.lateral.surfaces(bank_cmd, airframe, dt_s)
         elevator = self.longitudinal.elevator(gamma_target, airframe, dt_s)

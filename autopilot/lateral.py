@@ -3,12 +3,18 @@
 Sideslip and yaw-rate feedback drive the rudder (turn coordination and yaw damping).
 
     course rate  chi_dot = chi_dot_ref + K_chi * wrap(chi_ref + chi_path - chi)
-    bank command phi_c   = atan(V * chi_dot / g)        (coordinated turn), clipped, rate limited
+    bank command phi_c   = atan2(V chi_dot cos(gamma) / g, V gamma_dot_ref / g + cos(gamma))
+                           (coordinated turn; = atan(V chi_dot / g) in level flight), clipped,
+                           rate limited
     aileron      = trim + PID(phi_c - phi, rate = p)
     rudder       = trim - K_beta * beta + K_r * (r - g sin(phi) cos(theta) / V)
 
 ``chi_path`` is the position loop's correction toward the reference track
-(zero without position feedback).
+(zero without position feedback). The general bank command follows from the
+point-mass equations of coordinated flight, ``V chi_dot cos(gamma) = g n sin(phi)``
+and ``V gamma_dot = g (n cos(phi) - cos(gamma))``: a banked pull-up turns faster
+than a level turn at the same bank, so the bank is reduced while the flight path
+is commanded up (and increased while it is commanded down).
 """
 
 from __future__ import annotations
@@ -71,19 +77,23 @@ class LateralController:
         path_correction_rad: float,
         airframe: AirframeState,
         dt_s: float,
+        gamma_rate_ref_radps: float = 0.0,
     ) -> float:
-        """Bank command [rad] for the reference course and course rate."""
+        """Bank command [rad] for the reference course, course rate and flight-path rate."""
         g, lim = self.gains, self.limits
         err = wrap_pi(course_ref_rad + path_correction_rad - airframe.course_rad)
-        chi_dot = course_rate_ref_radps + g.course_gain_ps * err
-        # Allow the feedback a little headroom above the envelope's turn rate, never more
-        # than the bank limit gives anyway.
-        chi_dot = clip(chi_dot, -1.5 * lim.max_turn_rate_radps, 1.5 * lim.max_turn_rate_radps)
+        wanted = course_rate_ref_radps + g.course_gain_ps * err
+        # The feedback never asks for more than the envelope's turn rate: when the
+        # reference itself turns at the limit, the lag stays (bounded by the leash).
+        chi_dot = clip(wanted, -lim.max_turn_rate_radps, lim.max_turn_rate_radps)
         v = max(airframe.airspeed_mps, 1.0)
-        raw = math.atan(v * chi_dot / G_MPS2)
+        cg = math.cos(airframe.gamma_rad)
+        raw = math.atan2(
+            v * chi_dot * cg / G_MPS2, max(v * gamma_rate_ref_radps / G_MPS2 + cg, 0.2)
+        )
         phi_c = clip(raw, -lim.max_bank_rad, lim.max_bank_rad)
         out = self.bank_command.update(phi_c, dt_s)
-        self.saturated = phi_c != raw or self.bank_command.limited
+        self.saturated = chi_dot != wanted or phi_c != raw or self.bank_command.limited
         return out
 
     def surfaces(

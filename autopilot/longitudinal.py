@@ -1,11 +1,14 @@
 """Longitudinal loops: flight-path angle -> pitch -> elevator; airspeed -> throttle.
 
-    pitch command theta_c = gamma_t + alpha_trim + K_n (n - 1) + PI(gamma_t - gamma)
+    pitch command theta_c = gamma_t + alpha_trim + K_a (n (V_trim / V)^2 - 1) + PI(gamma_t - gamma)
     elevator      = trim - PID(theta_c - theta, rate = q - q_turn)   (+elevator = nose down)
     throttle      = trim + K_ff (sin gamma_t - sin gamma_trim) + K_nt (n^2 - 1) + PI(V_ref - V)
 
-with the load factor of a level coordinated turn ``n = 1 / cos(phi)`` and the
-body pitch rate of a steady turn ``q_turn = g sin(phi)^2 / (V cos(phi))``.
+with the load factor of a coordinated turn ``n = cos(gamma) / cos(phi)`` and the
+body pitch rate of a steady turn ``q_turn = g sin(phi)^2 / (V cos(phi))``. The
+feed-forward ``K_a (n (V_trim / V)^2 - 1)`` is the extra angle of attack that lift
+``~ (alpha - alpha_0) V^2 = n W`` needs away from the trim point, with ``K_a`` the
+trim angle of attack above zero lift (``pitch_per_load_factor_rad``, measured).
 ``gamma_t`` is the flight-path reference plus the position loop's correction.
 """
 
@@ -72,11 +75,11 @@ class LongitudinalController:
         """Normalised elevator command for the flight-path target."""
         g, lim, trim = self.gains, self.limits, self.trim
         cphi = max(math.cos(airframe.bank_rad), 0.2)
-        n_turn = 1.0 / cphi
-        ff = gamma_target_rad + trim.alpha_rad + g.pitch_per_load_factor_rad * (n_turn - 1.0)
+        v = max(airframe.airspeed_mps, 1.0)
+        lift_ratio = math.cos(airframe.gamma_rad) / cphi * (trim.speed_mps / v) ** 2
+        ff = gamma_target_rad + trim.alpha_rad + g.pitch_per_load_factor_rad * (lift_ratio - 1.0)
         theta_c = self.gamma_pid.update(gamma_target_rad - airframe.gamma_rad, dt_s, feedforward=ff)
         theta_c = clip(theta_c, lim.min_pitch_rad, lim.max_pitch_rad)
-        v = max(airframe.airspeed_mps, 1.0)
         sphi = math.sin(airframe.bank_rad)
         q_turn = G_MPS2 * sphi * sphi / (v * cphi)
         nose_up = self.pitch_pid.update(

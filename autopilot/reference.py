@@ -81,10 +81,16 @@ class Reference:
         saturated |= v_target != targets.speed_mps
         dv = clip(v_target - ref.speed_mps, -lim.max_accel_mps2 * dt_s, lim.max_accel_mps2 * dt_s)
         speed = ref.speed_mps + dv
-        # Flight-path angle: rate limit, then angle limits.
-        g_rate = clip(
-            targets.gamma_rate_radps, -lim.max_elevation_rate_radps, lim.max_elevation_rate_radps
-        )
+        # Flight-path angle: rate limit, then angle limits. Near an angle limit the
+        # allowed rate toward it shrinks (first-order approach with time constant
+        # gamma_soft_limit_s, never below a tenth of the rate limit), so that an
+        # aircraft lagging its reference does not overshoot the limit when the
+        # reference stops there.
+        max_rate = lim.max_elevation_rate_radps
+        tau = lim.gamma_soft_limit_s
+        up = clip((lim.max_climb_rad - ref.gamma_rad) / tau, 0.1 * max_rate, max_rate)
+        down = clip((lim.max_descent_rad + ref.gamma_rad) / tau, 0.1 * max_rate, max_rate)
+        g_rate = clip(targets.gamma_rate_radps, -down, up)
         gamma = clip(ref.gamma_rad + g_rate * dt_s, -lim.max_descent_rad, lim.max_climb_rad)
         saturated |= g_rate != targets.gamma_rate_radps
         g_rate_eff = (gamma - ref.gamma_rad) / dt_s

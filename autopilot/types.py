@@ -41,8 +41,8 @@ class AutopilotGains:
         pitch rate [s/rad] (the sign to JSBSim's nose-down-positive elevator is
         applied inside).
     pitch_per_load_factor_rad : float
-        Extra pitch command per ``(n - 1)`` in a turn [rad] (about the trim angle of
-        attack above zero lift).
+        Lift feed-forward of the pitch command [rad]: extra pitch per unit of
+        ``n (V_trim / V)^2 - 1`` (the trim angle of attack above zero lift).
     beta_k : float
         Rudder per sideslip [1/rad].
     yaw_damper_k : float
@@ -106,6 +106,8 @@ class AutopilotLimits:
         Leash of the flight-path reference.
     max_path_correction_rad : float
         Bound on the course / flight-path correction of the position loop.
+    gamma_soft_limit_s : float
+        Time constant of the flight-path reference's approach to its limits [s].
     """
 
     min_speed_mps: float
@@ -122,6 +124,7 @@ class AutopilotLimits:
     max_course_error_rad: float = math.radians(30.0)
     max_gamma_error_rad: float = math.radians(5.0)
     max_path_correction_rad: float = math.radians(20.0)
+    gamma_soft_limit_s: float = 1.0
 
 
 @dataclass(frozen=True)

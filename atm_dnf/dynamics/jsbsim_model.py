@@ -319,6 +319,23 @@ class JSBSimModel(FlightModel):
         self.last_saturated = self.last_saturated | tracking.autopilot_saturated
         return state
 
+    def _envelope_basis(self, state: FleetState) -> FleetState:
+        """Clip commands against the autopilots' references, not the lagging airframe.
+
+        The acceleration limit then shapes the speed reference (the airspeed
+        follows it with the speed loop's lag); measured from the airspeed it
+        would hold the command a hair above the current speed and never let the
+        aircraft accelerate at the limit.
+        """
+        if not self.autopilots:
+            return state
+        refs = [ap.reference.state for ap in self.autopilots]
+        orientation = state.orientation_rad.copy()
+        orientation[:, ELEVATION] = [r.gamma_rad for r in refs]
+        orientation[:, AZIMUTH] = [r.course_rad for r in refs]
+        speed = np.array([r.speed_mps for r in refs])
+        return FleetState(state.position_m, orientation, speed, state.active)
+
     def _airframe(self, i: int) -> AirframeState:
         raw = self._raw[i]
         north, east, down = self._fast_frame.geodetic_to_ned(raw[0], raw[1], raw[2])
