@@ -309,9 +309,10 @@ class ModifiedVoltagePotential:
     def plan(self, obs: Observation) -> PlanOutput:
         """Commands of the M agents of ``obs`` (row i from row i only)."""
         u = own_speed(obs, self.settings)
-        v = u[:, None] * goal_direction(obs) + mvp_resolution(obs, self.mvp)
+        to_goal = goal_direction(obs)
+        v = u[:, None] * to_goal + mvp_resolution(obs, self.mvp)
         n = np.linalg.norm(v, axis=1, keepdims=True)
-        direction = np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), goal_direction(obs))
+        direction = np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), to_goal)
         omega = track_direction(obs, direction, u, self.settings.k_phi)
         return _output(u, omega)
 

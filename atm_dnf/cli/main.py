@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "atm_dnf.cli.validate",
     "atm_dnf.cli.run",
     "atm_dnf.cli.generate",
+    "atm_dnf.cli.batch",
 )
 
 
