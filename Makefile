@@ -1,0 +1,38 @@
+# One command to set up and run the demo, one to set up and run the tests.
+#   make demo   - create .venv, install atm-dnf, fly the paper's Section V scenario
+#   make test   - create .venv, install atm-dnf with its dev tools, lint, type-check, test
+#   make bench  - the benchmarks whose figures are quoted in README.md
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint typecheck pytest bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/atm-dnf run scenarios/seed_4agents.toml --out runs/seed_4agents
+
+lint: $(STAMP)
+	$(BIN)/ruff check atm_dnf autopilot analysis tests benchmarks
+	$(BIN)/ruff format --check atm_dnf autopilot analysis tests benchmarks
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
+pytest: $(STAMP)
+	$(BIN)/python -m pytest -n 2 --durations=15
+
+test: lint typecheck pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_planner.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
