@@ -65,7 +65,7 @@ def states_frame(result: RunResult) -> pd.DataFrame:
     rep = lambda a: np.repeat(a, n)  # noqa: E731
     flat = lambda a: a.reshape(t_count * n, *a.shape[2:])  # noqa: E731
     pos, ori, om = flat(result.position_m), flat(result.orientation_rad), flat(result.omega_radps)
-    return pd.DataFrame(
+    df = pd.DataFrame(
         {
             "t_s": rep(result.t_s),
             "agent": np.tile(ids, t_count),
@@ -88,6 +88,10 @@ def states_frame(result: RunResult) -> pd.DataFrame:
         },
         columns=STATE_COLUMNS,
     )
+    # Flight-model diagnostics (JSBSim: autopilot references, flown commands) as extra columns.
+    for name, values in result.model_diagnostics.items():
+        df[name] = flat(values[: t_count])
+    return df
 
 
 def summary_frame(result: RunResult) -> pd.DataFrame:

@@ -93,6 +93,9 @@ class RunResult:
         The surveillance object (its recording is written with the folder).
     capture_radius_m : ndarray, shape (N,), or None
         Capture radii of the flyable policy.
+    model_diagnostics : dict of str to ndarray, shape (T, N)
+        The flight model's :meth:`~atm_dnf.dynamics.base.FlightModel.diagnostics`
+        at every log sample (JSBSim: autopilot references and flown commands).
     """
 
     scenario: Scenario
@@ -116,6 +119,7 @@ class RunResult:
     link_stats: list[LinkStatistics] = field(default_factory=list)
     surveillance: Surveillance | None = None
     capture_radius_m: FloatArray | None = None
+    model_diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def agent_ids(self) -> list[str]:
@@ -221,6 +225,7 @@ class Simulation:
                 if tick % self.log_every == 0:
                     buf.store(tick // self.log_every, t, state, commands, phi, v_terms,
                               saturated_since_log, guard_since_log)
+                    buf.store_diagnostics(tick // self.log_every, self.flight_model.diagnostics())
                     saturated_since_log[:] = False
                     guard_since_log[:] = False
                 if tick == self.n_ticks:
@@ -258,6 +263,7 @@ class Simulation:
             link_stats=link_stats,
             surveillance=self.surveillance,
             capture_radius_m=None if self.capture is None else self.capture.radius_m,
+            model_diagnostics=buf.diagnostics_arrays(),
         )
 
     def _apply_capture(
@@ -305,7 +311,19 @@ class _LogBuffers:
         self.active = np.zeros((n_samples, n_agents), dtype=bool)
         self.saturated = np.zeros((n_samples, n_agents), dtype=bool)
         self.guard = np.zeros((n_samples, n_agents), dtype=bool)
+        self.diag: dict[str, np.ndarray] = {}
         self.count = 0
+
+    def store_diagnostics(self, k: int, values: dict[str, np.ndarray]) -> None:
+        """Store the flight model's diagnostics of sample k (buffers made on first use)."""
+        for name, value in values.items():
+            if name not in self.diag:
+                fill = False if value.dtype == bool else np.nan
+                self.diag[name] = np.full((self.t.shape[0], *value.shape), fill, dtype=value.dtype)
+            self.diag[name][k] = value
+
+    def diagnostics_arrays(self) -> dict[str, np.ndarray]:
+        return {name: arr[: self.count] for name, arr in self.diag.items()}
 
     def store(
         self,

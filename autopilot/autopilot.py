@@ -49,8 +49,12 @@ class AutopilotDiagnostics:
         Bank command after limits.
     cross_track_m, height_error_m : float
         Position-loop errors (0 without position feedback).
-    saturated : bool
-        True if any target clip, leash, bank/rate limit or actuator limit was active.
+    envelope_saturated : bool
+        An envelope limit shaped the targets: speed range, acceleration, flight-path
+        rate or range, turn rate, bank limit, or a leash of the references.
+    control_saturated : bool
+        A control limit was active: roll-rate limiter, pitch command range or an
+        actuator (surface, throttle) at its stop.
     """
 
     speed_ref_mps: float
@@ -59,7 +63,13 @@ class AutopilotDiagnostics:
     bank_cmd_rad: float
     cross_track_m: float
     height_error_m: float
-    saturated: bool
+    envelope_saturated: bool
+    control_saturated: bool
+
+    @property
+    def saturated(self) -> bool:
+        """Any limit at all."""
+        return self.envelope_saturated or self.control_saturated
 
 
 class Autopilot:
@@ -77,11 +87,11 @@ class Autopilot:
         self.gains = gains
         self.limits = limits
         self.trim = trim
-        self.reference = Reference(limits)
+        self.reference = Reference(limits, track_position=gains.position_feedback)
         self.lateral = LateralController(gains, limits, trim.aileron, trim.rudder)
         self.longitudinal = LongitudinalController(gains, limits, trim)
         self.diagnostics = AutopilotDiagnostics(
-            trim.speed_mps, trim.gamma_rad, 0.0, 0.0, 0.0, 0.0, False
+            trim.speed_mps, trim.gamma_rad, 0.0, 0.0, 0.0, 0.0, False, False
         )
 
     def reset(self, airframe: AirframeState) -> None:
@@ -91,7 +101,7 @@ class Autopilot:
         self.longitudinal.reset()
         ref = self.reference.state
         self.diagnostics = AutopilotDiagnostics(
-            ref.speed_mps, ref.gamma_rad, ref.course_rad, airframe.bank_rad, 0.0, 0.0, False
+            ref.speed_mps, ref.gamma_rad, ref.course_rad, airframe.bank_rad, 0.0, 0.0, False, False
         )
 
     def update(self, targets: Targets, airframe: AirframeState, dt_s: float) -> SurfaceCommands:
@@ -136,6 +146,7 @@ class Autopilot:
             bank_cmd_rad=bank_cmd,
             cross_track_m=cross,
             height_error_m=below,
-            saturated=ref.saturated or self.lateral.saturated or self.longitudinal.saturated,
+            envelope_saturated=ref.saturated or self.lateral.envelope_limited,
+            control_saturated=self.lateral.saturated or self.longitudinal.saturated,
         )
         return SurfaceCommands(elevator, aileron, rudder, throttle)

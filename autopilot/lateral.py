@@ -60,7 +60,8 @@ class LateralController:
             integration_band=BANK_INTEGRATION_BAND_RAD,
         )
         self.bank_command = RateLimiter(limits.max_roll_rate_radps)
-        self.saturated = False
+        self.envelope_limited = False  # turn-rate or bank limit clipped the command
+        self.saturated = False  # roll-rate limiter or aileron limit active
 
     def reset(self, bank_rad: float) -> None:
         """Start with the bank command at the measured bank and no integral."""
@@ -68,6 +69,7 @@ class LateralController:
         self.bank_command.value = clip(
             bank_rad, -self.limits.max_bank_rad, self.limits.max_bank_rad
         )
+        self.envelope_limited = False
         self.saturated = False
 
     def bank_target(
@@ -93,7 +95,8 @@ class LateralController:
         )
         phi_c = clip(raw, -lim.max_bank_rad, lim.max_bank_rad)
         out = self.bank_command.update(phi_c, dt_s)
-        self.saturated = chi_dot != wanted or phi_c != raw or self.bank_command.limited
+        self.envelope_limited = chi_dot != wanted or phi_c != raw
+        self.saturated = self.bank_command.limited
         return out
 
     def surfaces(

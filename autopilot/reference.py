@@ -32,7 +32,8 @@ class ReferenceState:
     north_m, east_m, down_m : float
         Reference point (position feedback only).
     saturated : bool
-        True if any clip or leash changed a target in the last update.
+        True if any envelope clip (speed range, acceleration, rate, flight-path
+        range) or leash changed a target in the last update.
     """
 
     speed_mps: float = 0.0
@@ -53,10 +54,13 @@ class Reference:
     ----------
     limits : AutopilotLimits
         Envelope limits applied before integration.
+    track_position : bool
+        Also integrate the reference path point (needed by position feedback only).
     """
 
-    def __init__(self, limits: AutopilotLimits) -> None:
+    def __init__(self, limits: AutopilotLimits, track_position: bool = True) -> None:
         self.limits = limits
+        self.track_position = track_position
         self.state = ReferenceState()
 
     def reset(self, airframe: AirframeState) -> None:
@@ -79,7 +83,9 @@ class Reference:
         # Speed: clip to the envelope, then move at no more than the acceleration limit.
         v_target = clip(targets.speed_mps, lim.min_speed_mps, lim.max_speed_mps)
         saturated |= v_target != targets.speed_mps
-        dv = clip(v_target - ref.speed_mps, -lim.max_accel_mps2 * dt_s, lim.max_accel_mps2 * dt_s)
+        dv_max = lim.max_accel_mps2 * dt_s
+        dv = clip(v_target - ref.speed_mps, -dv_max, dv_max)
+        saturated |= abs(v_target - ref.speed_mps) > dv_max
         speed = ref.speed_mps + dv
         # Flight-path angle: rate limit, then angle limits. Near an angle limit the
         # allowed rate toward it shrinks (first-order approach with time constant
@@ -109,15 +115,17 @@ class Reference:
             saturated = True
         # Reference point: advance along the reference velocity, then slide it along
         # its own track to abeam the aircraft (along-track error is the speed loop's job).
-        cg, sg = math.cos(ref.gamma_rad), math.sin(ref.gamma_rad)
-        cc, sc = math.cos(ref.course_rad), math.sin(ref.course_rad)
-        north = ref.north_m + ref.speed_mps * cg * cc * dt_s
-        east = ref.east_m + ref.speed_mps * cg * sc * dt_s
-        down = ref.down_m - ref.speed_mps * sg * dt_s
-        along = (airframe.north_m - north) * cc + (airframe.east_m - east) * sc
-        north += along * cc
-        east += along * sc
-        down -= along * math.tan(ref.gamma_rad)
+        north, east, down = ref.north_m, ref.east_m, ref.down_m
+        if self.track_position:
+            cg, sg = math.cos(ref.gamma_rad), math.sin(ref.gamma_rad)
+            cc, sc = math.cos(ref.course_rad), math.sin(ref.course_rad)
+            north += ref.speed_mps * cg * cc * dt_s
+            east += ref.speed_mps * cg * sc * dt_s
+            down -= ref.speed_mps * sg * dt_s
+            along = (airframe.north_m - north) * cc + (airframe.east_m - east) * sc
+            north += along * cc
+            east += along * sc
+            down -= along * math.tan(ref.gamma_rad)
         self.state = ReferenceState(
             speed_mps=speed,
             gamma_rad=gamma,

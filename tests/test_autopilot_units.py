@@ -226,7 +226,7 @@ def test_bank_target_is_coordinated_limited_and_rate_limited() -> None:
     banks = [lat.bank_target(0.0, 1.0, 0.0, state, DT) for _ in range(200)]
     assert max(banks) <= LIMITS.max_bank_rad + 1e-12
     assert np.max(np.abs(np.diff([0.0, *banks]))) <= LIMITS.max_roll_rate_radps * DT + 1e-12
-    assert lat.saturated
+    assert lat.envelope_limited
 
 
 # --- longitudinal loops ---------------------------------------------------------------------

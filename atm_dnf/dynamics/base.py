@@ -22,6 +22,7 @@ from atm_dnf.state import (
     Commands,
     Envelope,
     FleetState,
+    FloatArray,
     check_shape,
 )
 
@@ -173,23 +174,13 @@ class FlightModel(ABC):
             raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
         state = self.state
         if self.envelope is not None:
-            clipped = clip_to_envelope(commands, self._envelope_basis(state), self.envelope, dt_s)
+            clipped = clip_to_envelope(commands, state, self.envelope, dt_s)
             commands = clipped.commands
             self.last_saturated = clipped.saturated
         new_state = self._advance(commands, dt_s)
         self._check_finite(new_state)
         self._state = new_state
         return new_state
-
-    def _envelope_basis(self, state: FleetState) -> FleetState:
-        """The state that the envelope clip measures its rate limits from.
-
-        The default is the current state. A model whose state lags its commands
-        (the JSBSim autopilot) returns its reference speed and angles instead, so
-        that the acceleration limit shapes the commanded speed profile rather than
-        pinning the command to the lagging airspeed.
-        """
-        return state
 
     def set_active(self, active: BoolArray) -> None:
         """Mark which aircraft are still in the encounter, shape (N,).
@@ -218,6 +209,14 @@ class FlightModel(ABC):
     @abstractmethod
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         """Subclass hook: advance by ``dt_s`` with already-checked commands."""
+
+    def diagnostics(self) -> dict[str, FloatArray]:
+        """Per-aircraft diagnostics of the last step, unit-named columns of shape (N,).
+
+        Logged as extra ``states.csv`` columns (the JSBSim model reports its
+        autopilot references and flown commands); the default has none.
+        """
+        return {}
 
     def close(self) -> None:
         """Release resources (FDM instances); the default does nothing."""

@@ -51,7 +51,16 @@ from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
 from atm_dnf.errors import InputError, problem
 from atm_dnf.geodesy import FT_M, FastLocalFrame, LocalFrame
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.state import AZIMUTH, BANK, ELEVATION, Commands, Envelope, FleetState, FloatArray
+from atm_dnf.state import (
+    AZIMUTH,
+    BANK,
+    ELEVATION,
+    Commands,
+    Envelope,
+    FleetState,
+    FloatArray,
+    check_shape,
+)
 from autopilot import AirframeState, Autopilot, Targets, TrimPoint
 
 
@@ -71,8 +80,11 @@ class TrackingDiagnostics:
         Coordinated-turn bank command.
     cross_track_m, height_error_m : ndarray
         Position-loop errors (0 without position feedback).
-    autopilot_saturated : ndarray of bool
-        Any autopilot limit (reference clip, leash, bank or actuator limit) active.
+    envelope_saturated : ndarray of bool
+        An envelope limit shaped the autopilot's targets (speed range,
+        acceleration, flight-path rate or range, turn rate, bank limit, leash).
+    control_saturated : ndarray of bool
+        A control limit was active (roll-rate limiter, pitch range, an actuator stop).
     """
 
     speed_cmd_mps: FloatArray
@@ -84,11 +96,28 @@ class TrackingDiagnostics:
     bank_cmd_rad: FloatArray
     cross_track_m: FloatArray
     height_error_m: FloatArray
-    autopilot_saturated: np.ndarray
+    envelope_saturated: np.ndarray
+    control_saturated: np.ndarray
 
     def as_columns(self) -> dict[str, np.ndarray]:
-        """The fields as a dict of unit-named columns (for logs)."""
-        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+        """The fields as unit-named ``states.csv`` columns (see :data:`DIAGNOSTIC_COLUMNS`)."""
+        return {column: getattr(self, name) for name, column in DIAGNOSTIC_COLUMNS.items()}
+
+
+#: TrackingDiagnostics field -> ``states.csv`` column.
+DIAGNOSTIC_COLUMNS = {
+    "speed_cmd_mps": "flown_u_mps",
+    "elevation_rate_cmd_radps": "flown_omega_elevation_radps",
+    "azimuth_rate_cmd_radps": "flown_omega_azimuth_radps",
+    "speed_ref_mps": "ref_speed_mps",
+    "elevation_ref_rad": "ref_elevation_rad",
+    "azimuth_ref_rad": "ref_azimuth_rad",
+    "bank_cmd_rad": "bank_cmd_rad",
+    "cross_track_m": "cross_track_m",
+    "height_error_m": "height_error_m",
+    "envelope_saturated": "envelope_saturated",
+    "control_saturated": "control_saturated",
+}
 
 
 def _wrap(angle: float) -> float:
@@ -149,7 +178,25 @@ class JSBSimModel(FlightModel):
         self.trim_log: list[str] = []
         self._tick = 0  # JSBSim steps since the reset
         self._raw: list[list[float]] = []
-        self.last_tracking: TrackingDiagnostics | None = None
+        self._raw_fresh = False  # _raw is the FDMs' current state
+        # Failure thresholds in JSBSim units, per aircraft: (min h-agl [ft], stall alpha
+        # [rad], min airspeed [ft/s], max |bank| [rad], min pitch, max pitch [rad]).
+        self._failure = [
+            (
+                p.failure.min_agl_m / FT_M,
+                p.failure.stall_alpha_rad,
+                p.failure.min_speed_fraction * p.envelope.min_speed_mps / FT_M,
+                p.failure.max_bank_rad,
+                p.failure.min_pitch_rad,
+                p.failure.max_pitch_rad,
+            )
+            for p in self.profiles
+        ]
+        self._held: Commands | None = None  # the last Commands object given to step()
+        self._held_clipped = Commands.zeros(self.n_agents)
+        self._held_saturated = np.zeros(self.n_agents, dtype=bool)
+        self._targets: list[Targets] = []
+        self._tracking_commands: Commands | None = None
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, envelope: Envelope | None) -> JSBSimModel:
@@ -279,30 +326,85 @@ class JSBSimModel(FlightModel):
         self._raw = [ac.read_raw() for ac in self.aircraft]
         for i, autopilot in enumerate(self.autopilots):
             autopilot.reset(self._airframe(i))
+        self._raw_fresh = True
         self._check_failures()
-        state = self._fleet_state(initial.active.copy())
-        self.last_tracking = self._tracking(
-            Commands(state.speed_mps.copy(), np.zeros((self.n_agents, 3)))
-        )
+        state = self._fleet_state(initial.active)
+        self._held = None
+        self._tracking_commands = Commands(state.speed_mps.copy(), np.zeros((self.n_agents, 3)))
         return state
 
     # --- stepping -----------------------------------------------------------------------
 
-    def _advance(self, commands: Commands, dt_s: float) -> FleetState:
-        n_sub = round(dt_s * JSBSIM_HZ)
+    def step(self, commands: Commands, dt_s: float) -> FleetState:
+        """Hold ``commands`` for ``dt_s`` (a whole number of 1/120 s) and return the new state.
+
+        Same contract as :meth:`FlightModel.step`, with two differences of
+        mechanism (not of meaning). Commands are checked (shapes, finite values)
+        and clipped to the envelope's static limits (speed range, flight-path and
+        turn-rate limits) once per distinct ``Commands`` object, since a planner
+        holds one between its ticks. The time-dependent limits (acceleration,
+        flight-path range) are applied by the autopilot's reference at the
+        autopilot rate; clipping the speed against the lagging airspeed at every
+        1/120 s step, as the base class does for the kinematic model, would hold
+        the command a hair above the airspeed and never let the aircraft
+        accelerate at its limit. ``last_saturated`` is True where any envelope
+        limit shaped the command flown during this step.
+        """
+        self.state  # noqa: B018 (raises before the reset)
+        if commands is not self._held:
+            self._hold(commands)
+        n_sub = round(dt_s * JSBSIM_HZ) if math.isfinite(dt_s) else 0
         if n_sub < 1 or abs(n_sub - dt_s * JSBSIM_HZ) > 1e-6:
             raise ValueError(
                 f"dt_s: expected a whole number of JSBSim periods (1/{JSBSIM_HZ} s), got {dt_s}"
             )
-        u = commands.u_mps.tolist()
-        w_el = commands.omega_radps[:, ELEVATION].tolist()
-        w_az = commands.omega_radps[:, AZIMUTH].tolist()
-        targets = [Targets(u[i], w_el[i], w_az[i]) for i in range(self.n_agents)]
+        state = self._advance(self._held_clipped, dt_s)
+        self._state = state
+        return state
+
+    def _hold(self, commands: Commands) -> None:
+        """Check, clip and convert a new command (once per planner tick)."""
+        n = self.n_agents
+        check_shape("commands.u_mps", commands.u_mps, (n,))
+        check_shape("commands.omega_radps", commands.omega_radps, (n, 3))
+        finite = np.isfinite(commands.u_mps) & np.all(np.isfinite(commands.omega_radps), axis=1)
+        if not np.all(finite):
+            bad = int(np.flatnonzero(~finite)[0])
+            raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
+        u = commands.u_mps.copy()
+        w = commands.omega_radps.copy()
+        env = self.envelope
+        if env is not None:
+            u = np.clip(u, env.min_speed_mps, env.max_speed_mps)
+            w[:, ELEVATION] = np.clip(
+                w[:, ELEVATION], -env.max_elevation_rate_radps, env.max_elevation_rate_radps
+            )
+            w[:, AZIMUTH] = np.clip(
+                w[:, AZIMUTH], -env.max_turn_rate_radps, env.max_turn_rate_radps
+            )
+            w[:, BANK] = 0.0  # not flown: bank follows the turn rate
+            changed = (u != commands.u_mps) | (
+                w[:, ELEVATION] != commands.omega_radps[:, ELEVATION]
+            )
+            self._held_saturated = changed | (w[:, AZIMUTH] != commands.omega_radps[:, AZIMUTH])
+        else:
+            self._held_saturated = np.zeros(n, dtype=bool)
+        self._held = commands
+        self._held_clipped = Commands(u, w)
+        u_l, el_l, az_l = u.tolist(), w[:, ELEVATION].tolist(), w[:, AZIMUTH].tolist()
+        self._targets = [Targets(u_l[i], el_l[i], az_l[i]) for i in range(n)]
+
+    def _advance(self, commands: Commands, dt_s: float) -> FleetState:
+        if commands is not self._held_clipped:  # called directly, not through step()
+            self._hold(commands)
+            commands = self._held_clipped
+        n_sub = round(dt_s * JSBSIM_HZ)
+        targets = self._targets
         aircraft = self.aircraft
         autopilots = self.autopilots
         for _ in range(n_sub):
             if self._tick % self._decimation == 0:
-                if self._tick > 0:
+                if not self._raw_fresh:
                     self._raw = [ac.read_raw() for ac in aircraft]
                     self._check_failures()
                 for i, (ac, ap) in enumerate(zip(aircraft, autopilots, strict=True)):
@@ -311,30 +413,15 @@ class JSBSimModel(FlightModel):
             for ac in aircraft:
                 ac.run()
             self._tick += 1
+            self._raw_fresh = False
         self._raw = [ac.read_raw() for ac in aircraft]
+        self._raw_fresh = True
         self._check_failures()
-        state = self._fleet_state(self.state.active.copy())
-        tracking = self._tracking(commands)
-        self.last_tracking = tracking
-        self.last_saturated = self.last_saturated | tracking.autopilot_saturated
-        return state
-
-    def _envelope_basis(self, state: FleetState) -> FleetState:
-        """Clip commands against the autopilots' references, not the lagging airframe.
-
-        The acceleration limit then shapes the speed reference (the airspeed
-        follows it with the speed loop's lag); measured from the airspeed it
-        would hold the command a hair above the current speed and never let the
-        aircraft accelerate at the limit.
-        """
-        if not self.autopilots:
-            return state
-        refs = [ap.reference.state for ap in self.autopilots]
-        orientation = state.orientation_rad.copy()
-        orientation[:, ELEVATION] = [r.gamma_rad for r in refs]
-        orientation[:, AZIMUTH] = [r.course_rad for r in refs]
-        speed = np.array([r.speed_mps for r in refs])
-        return FleetState(state.position_m, orientation, speed, state.active)
+        self._tracking_commands = commands
+        # The latest autopilot update governs every JSBSim step until the next one.
+        env_saturated = [ap.diagnostics.envelope_saturated for ap in autopilots]
+        self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
+        return self._fleet_state(self.state.active)
 
     def _airframe(self, i: int) -> AirframeState:
         raw = self._raw[i]
@@ -356,63 +443,70 @@ class JSBSimModel(FlightModel):
         )
 
     def _fleet_state(self, active: np.ndarray) -> FleetState:
-        n = self.n_agents
-        position = np.empty((n, 3))
-        orientation = np.empty((n, 3))
-        speed = np.empty(n)
         to_ned = self._fast_frame.geodetic_to_ned
-        for i, raw in enumerate(self._raw):
-            position[i] = to_ned(raw[0], raw[1], raw[2])
-            orientation[i, BANK] = raw[7]
-            orientation[i, ELEVATION] = raw[5]
-            orientation[i, AZIMUTH] = _wrap(raw[6])
-            speed[i] = raw[4] * FT_M
-        return FleetState(position, orientation, speed, active)
+        # One array, three views: (north, east, down, bank, gamma, course, airspeed).
+        table = np.array(
+            [(*to_ned(r[0], r[1], r[2]), r[7], r[5], _wrap(r[6]), r[4] * FT_M) for r in self._raw]
+        )
+        return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy())
 
     def _check_failures(self) -> None:
         for i, raw in enumerate(self._raw):
-            if not all(math.isfinite(v) for v in raw):
+            fail = self._failure[i]
+            if not math.isfinite(sum(raw)):  # NaN and +-inf propagate through the sum
                 raise FlightModelFailure("non_finite", i, "JSBSim state became NaN or infinite")
-            fail = self.profiles[i].failure
-            env = self.profiles[i].envelope
-            agl_m = raw[3] * FT_M
-            if agl_m < fail.min_agl_m:
-                raise FlightModelFailure(
-                    "ground_contact", i, f"height above ground {agl_m:.1f} m < {fail.min_agl_m:g} m"
-                )
-            alpha, speed = raw[12], raw[4] * FT_M
-            if alpha > fail.stall_alpha_rad:
-                raise FlightModelFailure(
-                    "stall",
-                    i,
-                    f"angle of attack {math.degrees(alpha):.1f} deg > stall angle "
-                    f"{math.degrees(fail.stall_alpha_rad):.1f} deg",
-                )
-            if speed < fail.min_speed_fraction * env.min_speed_mps:
-                raise FlightModelFailure(
-                    "stall",
-                    i,
-                    f"airspeed {speed:.1f} m/s < {fail.min_speed_fraction:g} x minimum speed "
-                    f"{env.min_speed_mps:g} m/s",
-                )
-            bank, pitch = raw[7], raw[8]
-            if abs(bank) > fail.max_bank_rad:
-                raise FlightModelFailure(
-                    "loss_of_control",
-                    i,
-                    f"bank {math.degrees(bank):.1f} deg beyond "
-                    f"{math.degrees(fail.max_bank_rad):.0f} deg",
-                )
-            if not fail.min_pitch_rad <= pitch <= fail.max_pitch_rad:
-                raise FlightModelFailure(
-                    "loss_of_control",
-                    i,
-                    f"pitch {math.degrees(pitch):.1f} deg outside "
-                    f"[{math.degrees(fail.min_pitch_rad):.0f}, "
-                    f"{math.degrees(fail.max_pitch_rad):.0f}] deg",
-                )
+            # raw: 3 h-agl-ft, 4 vt-fps, 7 phi, 8 theta, 12 alpha
+            if raw[3] < fail[0] or raw[12] > fail[1] or raw[4] < fail[2] or abs(raw[7]) > fail[3]:
+                self._raise_failure(i)
+            if not fail[4] <= raw[8] <= fail[5]:
+                self._raise_failure(i)
 
-    def _tracking(self, commands: Commands) -> TrackingDiagnostics:
+    def _raise_failure(self, i: int) -> None:
+        """Name the first failed limit of aircraft i (slow path, runs once)."""
+        raw = self._raw[i]
+        fail = self.profiles[i].failure
+        env = self.profiles[i].envelope
+        agl_m = raw[3] * FT_M
+        if agl_m < fail.min_agl_m:
+            raise FlightModelFailure(
+                "ground_contact", i, f"height above ground {agl_m:.1f} m < {fail.min_agl_m:g} m"
+            )
+        alpha, speed = raw[12], raw[4] * FT_M
+        if alpha > fail.stall_alpha_rad:
+            raise FlightModelFailure(
+                "stall",
+                i,
+                f"angle of attack {math.degrees(alpha):.1f} deg > stall angle "
+                f"{math.degrees(fail.stall_alpha_rad):.1f} deg",
+            )
+        if speed < fail.min_speed_fraction * env.min_speed_mps:
+            raise FlightModelFailure(
+                "stall",
+                i,
+                f"airspeed {speed:.1f} m/s < {fail.min_speed_fraction:g} x minimum speed "
+                f"{env.min_speed_mps:g} m/s",
+            )
+        bank, pitch = raw[7], raw[8]
+        if abs(bank) > fail.max_bank_rad:
+            raise FlightModelFailure(
+                "loss_of_control",
+                i,
+                f"bank {math.degrees(bank):.1f} deg beyond "
+                f"{math.degrees(fail.max_bank_rad):.0f} deg",
+            )
+        raise FlightModelFailure(
+            "loss_of_control",
+            i,
+            f"pitch {math.degrees(pitch):.1f} deg outside "
+            f"[{math.degrees(fail.min_pitch_rad):.0f}, {math.degrees(fail.max_pitch_rad):.0f}] deg",
+        )
+
+    @property
+    def last_tracking(self) -> TrackingDiagnostics | None:
+        """What each autopilot aimed at after the last step (None before the reset)."""
+        if not self.autopilots or self._tracking_commands is None:
+            return None
+        commands = self._tracking_commands
         diags = [ap.diagnostics for ap in self.autopilots]
         return TrackingDiagnostics(
             speed_cmd_mps=commands.u_mps.copy(),
@@ -424,7 +518,8 @@ class JSBSimModel(FlightModel):
             bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
             cross_track_m=np.array([d.cross_track_m for d in diags]),
             height_error_m=np.array([d.height_error_m for d in diags]),
-            autopilot_saturated=np.array([d.saturated for d in diags], dtype=bool),
+            envelope_saturated=np.array([d.envelope_saturated for d in diags], dtype=bool),
+            control_saturated=np.array([d.control_saturated for d in diags], dtype=bool),
         )
 
     def diagnostics(self) -> dict[str, np.ndarray]:

@@ -1,0 +1,185 @@
+"""6-DOF benchmark: the coupled run against bare JSBSim stepping (figures quoted in README.md).
+
+For N c172p aircraft on a ring of radius 4 km, each flying to the opposite side
+(an N-way conflict at the centre; JSBSim at 120 Hz, autopilot 30 Hz, planner
+10 Hz, log 10 Hz, ideal surveillance, flyable policy):
+
+- **bare**: the same N aircraft, trimmed the same way, stepped in lock-step with
+  ``FGFDMExec.run()`` for the same simulated time and nothing else;
+- **coupled**: ``Simulation(scenario).run()``: planner + autopilot + JSBSim +
+  surveillance + logging, everything the run does except writing files.
+
+Both include the trims. Printed: wall times, the ratio coupled / bare, the
+real-time factors (simulated seconds per wall second) and where the coupled
+run's time goes (planner, flight model, the rest of the loop). Bare and coupled
+alternate and each figure is the median of the repeats, because other
+processes on the machine change absolute timings by tens of percent.
+
+Run: ``.venv/bin/python benchmarks/bench_jsbsim.py [--quick] [--sizes 1 4 16]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+from atm_dnf.dynamics.jsbsim_model import JSBSimModel
+from atm_dnf.factory import make_envelope, make_flight_model, make_planner
+from atm_dnf.scenario.model import (
+    AgentSpec,
+    PlannerParams,
+    Scenario,
+    SimulationSettings,
+    SurveillanceSettings,
+    World,
+)
+from atm_dnf.simulation import Simulation, initial_fleet_state
+
+
+def ring_scenario(
+    n: int, duration_s: float, autopilot_hz: int = 30, planner_hz: int = 10
+) -> Scenario:
+    """N c172p on a 4 km ring, each flying to the opposite side, slightly staggered in height."""
+    agents = []
+    for i in range(n):
+        a = 2.0 * math.pi * i / n
+        z = 30.0 * ((i % 3) - 1)
+        start = (-4000.0 * math.cos(a), -4000.0 * math.sin(a), z)
+        goal = (4000.0 * math.cos(a), 4000.0 * math.sin(a), z)
+        agents.append(
+            AgentSpec(f"A{i + 1}", 150.0, start, (0.0, 0.0, a), goal, (0.0, a), "c172p", 50.0)
+        )
+    sim = SimulationSettings(
+        model="jsbsim",
+        speed_policy="flyable",
+        duration_s=duration_s,
+        physics_hz=120,
+        planner_hz=planner_hz,
+        log_hz=10,
+        autopilot_hz=autopilot_hz,
+    )
+    return Scenario(
+        f"ring_{n}_c172p",
+        World(6000.0, 37.62, -122.38, 1500.0),
+        sim,
+        PlannerParams(k=4.0),
+        SurveillanceSettings(),
+        tuple(agents),
+    )
+
+
+def bare_run(scenario: Scenario) -> float:
+    """Trim the scenario's aircraft and step only the FDMs; wall time [s]."""
+    start = time.perf_counter()
+    model = make_flight_model(scenario)
+    assert isinstance(model, JSBSimModel)
+    model.reset(initial_fleet_state(scenario, make_envelope(scenario)))
+    runs = [ac.run for ac in model.aircraft]
+    for _ in range(round(scenario.simulation.duration_s * 120)):
+        for run in runs:
+            run()
+    return time.perf_counter() - start
+
+
+class _Timed:
+    """Wraps a callable and accumulates its wall time."""
+
+    def __init__(self, fn):  # type: ignore[no-untyped-def]
+        self.fn = fn
+        self.seconds = 0.0
+
+    def __call__(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        start = time.perf_counter()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+
+class _PlannerProxy:
+    """A Planner whose ``plan`` is a timed callable."""
+
+    def __init__(self, plan: _Timed) -> None:
+        self.plan = plan
+
+
+def coupled_run(scenario: Scenario) -> tuple[float, float, float, str]:
+    """Full Simulation; (wall, planner, flight model [s], status)."""
+    start = time.perf_counter()
+    planner = make_planner(scenario)
+    plan = _Timed(planner.plan)
+    sim = Simulation(scenario, planner=_PlannerProxy(plan))
+    step = _Timed(sim.flight_model.step)
+    sim.flight_model.step = step  # type: ignore[method-assign]
+    result = sim.run()
+    return time.perf_counter() - start, plan.seconds, step.seconds, result.status
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter runs, one repeat")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16])
+    parser.add_argument("--duration-s", type=float, default=None)
+    parser.add_argument("--repeats", type=int, default=None)
+    args = parser.parse_args(argv)
+    duration = args.duration_s or (20.0 if args.quick else 60.0)
+    repeats = args.repeats or (1 if args.quick else 3)
+    rows = []
+    for n in args.sizes:
+        scenario = ring_scenario(n, duration)
+        bare, coupled, planner, model = [], [], [], []
+        status = "ok"
+        for _ in range(repeats):
+            bare.append(bare_run(scenario))
+            wall, p, m, status = coupled_run(scenario)
+            coupled.append(wall)
+            planner.append(p)
+            model.append(m)
+        b, c = statistics.median(bare), statistics.median(coupled)
+        rows.append(
+            (
+                n,
+                duration,
+                b,
+                c,
+                c / b,
+                duration / b,
+                duration / c,
+                statistics.median(planner),
+                statistics.median(model),
+                status,
+            )
+        )
+        print(
+            f"N={n}: bare {b:.2f} s, coupled {c:.2f} s ({c / b:.2f}x)", file=sys.stderr, flush=True
+        )
+    print(
+        f"\nc172p ring, JSBSim 120 Hz, autopilot 30 Hz, planner 10 Hz, "
+        f"{duration:g} s simulated, median of {repeats}\n"
+    )
+    header = [
+        "aircraft", "bare JSBSim [s]", "coupled run [s]", "coupled / bare",
+        "real time x (bare)", "real time x (coupled)", "planner [s]", "flight model [s]",
+        "rest of loop [s]",
+    ]  # fmt: skip
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---:|" * len(header))
+    for n, _d, b, c, ratio, rtf_b, rtf_c, p, m, status in rows:
+        flag = "" if status == "ok" else f" ({status})"
+        cells = [
+            f"{n}", f"{b:.2f}", f"{c:.2f}{flag}", f"{ratio:.2f}", f"{rtf_b:.0f}", f"{rtf_c:.0f}",
+            f"{p:.2f}", f"{m:.2f}", f"{c - p - m:.2f}",
+        ]  # fmt: skip
+        print("| " + " | ".join(cells) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
