@@ -16,11 +16,16 @@ first-order tracking of a reference direction:
 Speed. The baselines keep each aircraft's own speed ``s`` (its current
 speed; ``cruise_speed`` world radii per second for an aircraft at rest) and
 slow down near the goal: ``u = min(s, approach_gain_hz * |q - q_goal|)``,
-clipped to the speed envelope under the ``flyable`` policy. An aircraft that
+clipped to the speed envelope under the ``flyable`` policy; under the
+``paper`` policy the distance is taken along the own forward axis and ``u``
+may reverse (as the paper's law does), so an aircraft parks on its goal. An aircraft that
 flies "none" therefore keeps the speed its scenario gave it, so generated
 encounters (closing speed, time to closest approach) happen as designed.
 
-"none": the reference direction points at the goal.
+"none": the reference direction points at the goal, or rather at an aim point
+behind it on its goal heading (``APPROACH_LEAD`` times the distance), so that
+an aircraft pushed off its straight line arrives along the goal heading; in
+the slow-down zone the goal heading itself takes over.
 
 "mvp": the Modified Voltage Potential of Hoekstra et al. as implemented in
 BlueSky (``bluesky/traffic/asas/mvp.py`` with the state-based detection of
@@ -31,14 +36,23 @@ BlueSky (``bluesky/traffic/asas/mvp.py`` with the state-based detection of
   ``R`` (default ``r_i + r_j``), vertical overlap inside the half-height
   ``H`` (default ``r_i + r_j``), entry within ``mvp_lookahead_s`` and not
   yet over;
+* conflicts are predicted for the aircraft's *nominal* velocity
+  ``s * e_goal`` (straight to its goal at its own speed) against the
+  intruders' received velocities;
 * for each conflict the MVP resolution velocity pushes the predicted
   closest-approach point out to ``mvp_resolution_factor * R`` (BlueSky's
   ``resofach``, with its "erratum" correction and head-on rule), and,
   when ``mvp_vertical`` is set, the vertical component of BlueSky
   (halved: cooperative resolution); the contributions are summed;
-* the resolution is added to the goal-pointing velocity ``s * e_goal`` and
-  only its *direction* is flown (BlueSky's heading mode plus, optionally,
-  vertical speed): the speed stays the aircraft's own, as above.
+* the resolution is added to the nominal velocity and only its
+  *direction* is flown (BlueSky's heading mode plus, optionally, vertical
+  speed): the speed stays the aircraft's own, as above.
+
+Predicting from the nominal rather than the current velocity makes the law
+stateless yet steady: BlueSky adds the resolution to the current velocity
+and keeps it until a "resume navigation" rule (with memory of the conflict
+pairs) sends the aircraft back to its route; here the resolution lasts
+exactly as long as the direct route to the goal is in conflict.
 
 Where BlueSky would divide by zero (both aircraft level, equal altitudes:
 its vertical rule moves both the same way) the vertical push is directed away
@@ -57,6 +71,9 @@ from atm_dnf.state import AZIMUTH, BANK, ELEVATION, FloatArray, forward_unit_vec
 
 G_MPS2 = 9.80665
 """[m/s^2] standard gravity (coordinated-turn bank reference)."""
+
+APPROACH_LEAD = 0.5
+"""[-] aim point behind the goal, as a fraction of the distance (arrive along the goal heading)."""
 
 _TCPA_FLOOR_S = 1e-6  # [s] keeps MVP's 1/|t_cpa| finite during an intrusion
 _HEAD_ON_FRACTION = 1e-3  # BlueSky's 10 m head-on floor relative to its 5 NM zone
@@ -100,28 +117,60 @@ class BaselineSettings:
 
 
 def own_speed(obs: Observation, settings: BaselineSettings) -> FloatArray:
-    """Forward speed command [m/s], shape (M,): own speed, slowed near the goal."""
+    """Forward speed command [m/s], shape (M,): own speed, slowed near the goal.
+
+    ``s`` is the own speed (``cruise_speed`` at rest). Paper policy: ``u =
+    clip(k d_along, -s, s)`` with ``d_along`` the distance to the goal along
+    the own forward axis (the paper's law may reverse, so an aircraft that
+    overshot backs into its goal); flyable policy: ``u = min(s, k |d|)``
+    clipped to the speed envelope (forward only; capture ends the flight).
+    """
     s = np.abs(obs.speed_mps)
     s = np.where(s > 0.0, s, settings.cruise_speed_mps)
-    distance = np.linalg.norm(obs.goal_m - obs.position_m, axis=1)
-    u = np.minimum(s, settings.approach_gain_hz * distance)
+    d = obs.goal_m - obs.position_m
+    k = settings.approach_gain_hz
     if settings.speed_policy == "flyable":
+        u = np.minimum(s, k * np.linalg.norm(d, axis=1))
         lo = np.where(np.isfinite(obs.min_speed_mps), obs.min_speed_mps, 0.0)
         hi = np.where(np.isfinite(obs.max_speed_mps), obs.max_speed_mps, np.inf)
-        u = np.clip(u, lo, hi)
-    return u
-
-
-def goal_direction(obs: Observation) -> FloatArray:
-    """Unit vectors towards the goals, shape (M, 3) (own forward axis once at the goal)."""
-    d = obs.goal_m - obs.position_m
-    n = np.linalg.norm(d, axis=1, keepdims=True)
+        return np.clip(u, lo, hi)
     forward = forward_unit_vector(
         obs.orientation_rad[:, ELEVATION], obs.orientation_rad[:, AZIMUTH]
     )
-    tiny = n[:, 0] <= 1e-12 * np.maximum(1.0, np.linalg.norm(obs.goal_m, axis=1))
-    safe = np.where(n > 0.0, n, 1.0)
-    return np.where(tiny[:, None], forward, d / safe)
+    return np.clip(k * np.einsum("md,md->m", forward, d), -s, s)
+
+
+def goal_direction(obs: Observation, blend_m: FloatArray) -> FloatArray:
+    """Unit vectors of the route to the goal, shape (M, 3).
+
+    The aim point lies behind the goal on its goal heading, at
+    ``APPROACH_LEAD`` times the current distance: ``a = q_goal - c |q_goal - q|
+    J_goal`` with ``J_goal = J(goal attitude)``. An aircraft on the
+    goal-heading line flies straight; one off it curves in to arrive along
+    the goal heading. Within ``blend_m`` of the goal the direction blends
+    linearly into ``J_goal`` itself (at the goal the aim point is undefined).
+
+    Parameters
+    ----------
+    obs : Observation
+    blend_m : ndarray, shape (M,)
+        Distance below which the goal heading takes over [m] (> 0).
+    """
+    d = obs.goal_m - obs.position_m
+    dist = np.linalg.norm(d, axis=1, keepdims=True)
+    j_goal = forward_unit_vector(obs.goal_attitude_rad[:, 0], obs.goal_attitude_rad[:, 1])
+    aim = d - APPROACH_LEAD * dist * j_goal
+    n = np.linalg.norm(aim, axis=1, keepdims=True)
+    aim = aim / np.where(n > 0.0, n, 1.0)
+    w = np.clip(dist / blend_m[:, None], 0.0, 1.0)
+    mixed = w * aim + (1.0 - w) * j_goal
+    m = np.linalg.norm(mixed, axis=1, keepdims=True)
+    return np.where(m > 1e-9, mixed / np.where(m > 0.0, m, 1.0), j_goal)
+
+
+def approach_radius_m(obs: Observation) -> FloatArray:
+    """[m] distance below which the goal heading takes over: twice the own protected radius."""
+    return 2.0 * obs.radius_m
 
 
 def track_direction(
@@ -164,7 +213,8 @@ class StraightToGoal:
     def plan(self, obs: Observation) -> PlanOutput:
         """Commands of the M agents of ``obs`` (row i from row i only)."""
         u = own_speed(obs, self.settings)
-        omega = track_direction(obs, goal_direction(obs), u, self.settings.k_phi)
+        to_goal = goal_direction(obs, approach_radius_m(obs))
+        omega = track_direction(obs, to_goal, u, self.settings.k_phi)
         return _output(u, omega)
 
 
@@ -202,23 +252,21 @@ class MVPSettings:
         )
 
 
-def mvp_resolution(obs: Observation, mvp: MVPSettings) -> FloatArray:
+def mvp_resolution(obs: Observation, v_own_mps: FloatArray, mvp: MVPSettings) -> FloatArray:
     """Summed MVP resolution velocity of each agent, NED [m/s], shape (M, 3).
-
-    Own and neighbour velocities are ``speed * J(elevation, azimuth)`` of
-    the own state and of the received tracks. Slots without a valid track
-    contribute nothing.
 
     Parameters
     ----------
     obs : Observation
-        M agents with K neighbour slots each.
+        M agents with K neighbour slots each. Neighbour velocities are
+        ``speed * J(elevation, azimuth)`` of the received tracks; slots
+        without a valid track contribute nothing.
+    v_own_mps : ndarray, shape (M, 3)
+        The own velocity the conflicts are predicted for [m/s] (the
+        planner passes its nominal, goal-pointing velocity).
     mvp : MVPSettings
     """
-    own_dir = forward_unit_vector(
-        obs.orientation_rad[:, ELEVATION], obs.orientation_rad[:, AZIMUTH]
-    )
-    v_own = obs.speed_mps[:, None] * own_dir  # (M, 3)
+    v_own = np.asarray(v_own_mps, dtype=float)
     v_nbr = obs.nbr_speed_mps[:, :, None] * forward_unit_vector(
         obs.nbr_orientation_rad[:, :, ELEVATION], obs.nbr_orientation_rad[:, :, AZIMUTH]
     )  # (M, K, 3)
@@ -309,8 +357,9 @@ class ModifiedVoltagePotential:
     def plan(self, obs: Observation) -> PlanOutput:
         """Commands of the M agents of ``obs`` (row i from row i only)."""
         u = own_speed(obs, self.settings)
-        to_goal = goal_direction(obs)
-        v = u[:, None] * to_goal + mvp_resolution(obs, self.mvp)
+        to_goal = goal_direction(obs, approach_radius_m(obs))
+        nominal = np.abs(u)[:, None] * to_goal
+        v = nominal + mvp_resolution(obs, nominal, self.mvp)
         n = np.linalg.norm(v, axis=1, keepdims=True)
         direction = np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), to_goal)
         omega = track_direction(obs, direction, u, self.settings.k_phi)

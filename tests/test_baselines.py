@@ -166,13 +166,14 @@ def test_mvp_resolution_matches_hand_computation() -> None:
     erratum = math.cos(math.asin(r_res / dist) - math.asin(3.0 / dist))
     push = (r_res / erratum - 3.0) / (5.0 * 3.0)
     expected = np.array([0.0, -push * 3.0, 0.0])  # own moves west, away from the intruder
-    got = mvp_resolution(obs, MVPSettings())[0]
+    v_own = np.array([[1.0, 0.0, 0.0]])
+    got = mvp_resolution(obs, v_own, MVPSettings())[0]
     assert np.max(np.abs(got - expected)) <= MVP_TOL
     # beyond the look-ahead there is no conflict, hence no resolution
-    assert np.all(mvp_resolution(obs, MVPSettings(lookahead_s=1.0)) == 0.0)
+    assert np.all(mvp_resolution(obs, v_own, MVPSettings(lookahead_s=1.0)) == 0.0)
     # intruder 20 m above with the default half-height 5 m: no conflict
     high = dataclasses.replace(obs, nbr_position_m=np.array([[[10.0, 3.0, -20.0]]]))
-    assert np.all(mvp_resolution(high, MVPSettings()) == 0.0)
+    assert np.all(mvp_resolution(high, v_own, MVPSettings()) == 0.0)
 
 
 def test_mvp_head_on_both_turn_the_same_way() -> None:
