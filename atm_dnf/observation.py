@@ -102,7 +102,9 @@ def build_observations(
 ) -> Observation:
     """Assemble one Observation per aircraft from its own data and its track row.
 
-    Agent i's neighbour slots are all j != i in increasing index order (K = N - 1).
+    Agent i's neighbour slots are all j != i in increasing index order (K = N - 1),
+    followed by the G track columns of unregistered transmitters if the table has
+    them (MAVLink surveillance with ghost intruders: K = N - 1 + G).
     Only ``own`` row i, goal row i and track row i enter observation i.
 
     Parameters
@@ -122,6 +124,9 @@ def build_observations(
     """
     n = own.n_agents
     others = neighbour_index(n)  # (N, N-1)
+    if tracks.n_tracks > n:  # MAVLink: slots of unregistered transmitters follow the fleet
+        extra = np.broadcast_to(np.arange(n, tracks.n_tracks), (n, tracks.n_tracks - n))
+        others = np.concatenate([others, extra], axis=1)
     rows = np.arange(n)[:, None]
     return Observation(
         position_m=own.position_m,

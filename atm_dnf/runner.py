@@ -55,7 +55,13 @@ def execute_run(scenario: Scenario, out_dir: str | Path, *, plots: bool = True) 
         Also draw the figures into ``out_dir/plots`` (the analysis package
         is imported only then).
     """
-    result = Simulation(scenario).run()
+    surv = scenario.surveillance
+    if surv.kind == "mavlink" and surv.transport == "udp":  # one OS process per aircraft
+        from atm_dnf.transport.coordinator import run_udp
+
+        result = run_udp(scenario)
+    else:
+        result = Simulation(scenario).run()
     folder = write_run_folder(result, out_dir)
     if plots:
         from analysis.plots import plot_run_folder

@@ -35,6 +35,7 @@ ADSB_VEHICLE. :func:`position_quantisation_bound_m` gives the number.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -305,7 +306,7 @@ def _signature_of(msg: Any) -> tuple[tuple[int, int, int], int] | None:
 def interpret(
     batches: Sequence[Sequence[Any]], frame: LocalFrame
 ) -> tuple[list[list[Report]], list[list[Rejection]]]:
-    """Turn accepted pymavlink messages into Reports (one geodesy call for all).
+    """Turn accepted pymavlink messages into Reports (vectorised over all of them).
 
     Parameters
     ----------
@@ -317,96 +318,112 @@ def interpret(
     Returns
     -------
     reports, rejections : list (per batch) of lists
-        Messages of other types are ignored; position or attitude messages
-        with impossible values (lat beyond 90 deg, non-finite angles, missing
-        validity flags) are rejected as ``malformed``.
+        Reports keep the message order. Messages of other types are ignored;
+        position or attitude messages with impossible values (lat beyond 90
+        deg, heading beyond 359.99 deg, non-finite or huge angles, missing
+        position validity flags) are rejected as ``malformed``.
     """
-    reports: list[list[Report | None]] = [[] for _ in batches]
+    slots: list[list[Report | None]] = [[] for _ in batches]
     rejections: list[list[Rejection]] = [[] for _ in batches]
-    geo_rows: list[tuple[int, int, Any]] = []  # (batch, slot in reports, msg)
-    geo: list[tuple[int, int, int]] = []
+    adsb: list[tuple[int, int, Any]] = []  # (batch, slot, msg)
+    gpi: list[tuple[int, int, Any]] = []
     for b, batch in enumerate(batches):
         for msg in batch:
             kind = msg.get_type()
-            sysid = int(msg.get_srcSystem())
             if kind == ATTITUDE:
-                att = np.array([msg.roll, msg.pitch, msg.yaw], dtype=float)
-                if not (np.all(np.isfinite(att)) and np.all(np.abs(att) <= MAX_ABS_ANGLE_RAD)):
-                    rejections[b].append(Rejection(MALFORMED, "ATTITUDE angle", sysid))
-                    continue
-                reports[b].append(
-                    Report(
-                        sysid,
-                        int(msg.get_srcComponent()),
-                        kind,
-                        _signature_of(msg),
-                        t_meas_s=float(fields.ms_to_s(msg.time_boot_ms)),
-                        attitude_rad=att,
+                angles = (msg.roll, msg.pitch, msg.yaw)
+                if all(math.isfinite(a) and abs(a) <= MAX_ABS_ANGLE_RAD for a in angles):
+                    slots[b].append(
+                        Report(
+                            msg.get_srcSystem(),
+                            msg.get_srcComponent(),
+                            kind,
+                            _signature_of(msg),
+                            t_meas_s=msg.time_boot_ms / fields.MS_PER_S,
+                            attitude_rad=np.array(angles, dtype=float),
+                        )
                     )
-                )
-            elif kind in POSITION_MESSAGES:
-                if kind == ADSB_VEHICLE:
-                    ok = (msg.flags & _NEED_POSITION) == _NEED_POSITION
-                    ok = ok and (
-                        not (msg.flags & common.ADSB_FLAGS_VALID_HEADING)
-                        or bool(fields.cdeg_valid(msg.heading))
-                    )
-                    alt = msg.altitude
                 else:
-                    ok = msg.hdg == fields.UINT16_MAX or bool(fields.cdeg_valid(msg.hdg))
-                    alt = msg.alt
-                if not (ok and bool(fields.dege7_valid(msg.lat, msg.lon))):
-                    rejections[b].append(Rejection(MALFORMED, f"{kind} fields", sysid))
-                    continue
-                geo_rows.append((b, len(reports[b]), msg))
-                geo.append((msg.lat, msg.lon, alt))
-                reports[b].append(None)
-    if geo:
-        g = np.array(geo, dtype=float)
-        ned = frame.geodetic_to_ned(
-            fields.dege7_to_deg(g[:, 0]), fields.dege7_to_deg(g[:, 1]), fields.mm_to_m(g[:, 2])
-        )
-        for row, (b, slot, msg) in enumerate(geo_rows):
-            reports[b][slot] = _position_report(msg, ned[row])
-    clean = [[r for r in batch if r is not None] for batch in reports]
-    return clean, rejections
+                    rejections[b].append(
+                        Rejection(MALFORMED, "ATTITUDE angle", msg.get_srcSystem())
+                    )
+            elif kind == ADSB_VEHICLE:
+                adsb.append((b, len(slots[b]), msg))
+                slots[b].append(None)
+            elif kind == GLOBAL_POSITION_INT:
+                gpi.append((b, len(slots[b]), msg))
+                slots[b].append(None)
+    positions = _position_reports(adsb, gpi, frame)
+    for (b, slot, msg), report in zip([*adsb, *gpi], positions, strict=True):
+        if report is None:
+            rejections[b].append(
+                Rejection(MALFORMED, f"{msg.get_type()} fields", msg.get_srcSystem())
+            )
+        slots[b][slot] = report
+    return [[r for r in batch if r is not None] for batch in slots], rejections
 
 
-def _position_report(msg: Any, position_m: FloatArray) -> Report:
-    kind = msg.get_type()
-    if kind == ADSB_VEHICLE:
-        vel = np.zeros(3)
-        if (msg.flags & _NEED_VELOCITY) == _NEED_VELOCITY:
-            speed = float(fields.cmps_to_mps(msg.hor_velocity))
-            course = float(fields.cdeg_to_azimuth(msg.heading))
-            vel[0], vel[1] = speed * np.cos(course), speed * np.sin(course)
-        if msg.flags & common.ADSB_FLAGS_VERTICAL_VELOCITY_VALID:
-            vel[2] = float(fields.adsb_ver_velocity_to_down(msg.ver_velocity))
-        return Report(
-            int(msg.get_srcSystem()),
-            int(msg.get_srcComponent()),
-            kind,
-            _signature_of(msg),
-            position_m=np.asarray(position_m, dtype=float),
-            velocity_mps=vel,
-            icao=int(msg.ICAO_address),
-        )
-    vel = np.array(
+def _position_reports(
+    adsb: list[tuple[int, int, Any]], gpi: list[tuple[int, int, Any]], frame: LocalFrame
+) -> list[Report | None]:
+    """Reports of the ADSB_VEHICLE then GLOBAL_POSITION_INT messages (None = malformed)."""
+    n_a, n_g = len(adsb), len(gpi)
+    if n_a + n_g == 0:
+        return []
+    a = np.array(
         [
-            float(fields.cmps_to_mps(msg.vx)),
-            float(fields.cmps_to_mps(msg.vy)),
-            float(fields.gpi_vz_to_down(msg.vz)),
-        ]
+            (m.lat, m.lon, m.altitude, m.heading, m.hor_velocity, m.ver_velocity, m.flags)
+            for _, _, m in adsb
+        ],
+        dtype=np.int64,
+    ).reshape(n_a, 7)
+    g = np.array(
+        [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for _, _, m in gpi],
+        dtype=np.int64,
+    ).reshape(n_g, 8)
+    lat = np.concatenate([a[:, 0], g[:, 0]])
+    lon = np.concatenate([a[:, 1], g[:, 1]])
+    alt = np.concatenate([a[:, 2], g[:, 2]])
+    flags = a[:, 6]
+    ok_a = ((flags & _NEED_POSITION) == _NEED_POSITION) & (
+        ((flags & common.ADSB_FLAGS_VALID_HEADING) == 0) | fields.cdeg_valid(a[:, 3])
     )
-    return Report(
-        int(msg.get_srcSystem()),
-        int(msg.get_srcComponent()),
-        kind,
-        _signature_of(msg),
-        t_meas_s=float(fields.ms_to_s(msg.time_boot_ms)),
-        position_m=np.asarray(position_m, dtype=float),
-        velocity_mps=vel,
+    ok_g = (g[:, 3] == fields.UINT16_MAX) | fields.cdeg_valid(g[:, 3])
+    ok = np.concatenate([ok_a, ok_g]) & fields.dege7_valid(lat, lon)
+    ned = frame.geodetic_to_ned(
+        fields.dege7_to_deg(lat), fields.dege7_to_deg(lon), fields.mm_to_m(alt)
     )
+    vel = np.zeros((n_a + n_g, 3))
+    has_h = (flags & _NEED_VELOCITY) == _NEED_VELOCITY
+    speed = np.where(has_h, fields.cmps_to_mps(a[:, 4]), 0.0)
+    course = fields.cdeg_to_azimuth(np.where(ok_a, a[:, 3], 0))
+    vel[:n_a, 0] = speed * np.cos(course)
+    vel[:n_a, 1] = speed * np.sin(course)
+    has_v = (flags & common.ADSB_FLAGS_VERTICAL_VELOCITY_VALID) != 0
+    vel[:n_a, 2] = np.where(has_v, fields.adsb_ver_velocity_to_down(a[:, 5]), 0.0)
+    vel[n_a:, 0] = fields.cmps_to_mps(g[:, 4])
+    vel[n_a:, 1] = fields.cmps_to_mps(g[:, 5])
+    vel[n_a:, 2] = fields.gpi_vz_to_down(g[:, 6])
+    t_g = fields.ms_to_s(g[:, 7])
+    out: list[Report | None] = []
+    for k, (_, _, msg) in enumerate([*adsb, *gpi]):
+        if not ok[k]:
+            out.append(None)
+            continue
+        is_adsb = k < n_a
+        out.append(
+            Report(
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+                msg.get_type(),
+                _signature_of(msg),
+                t_meas_s=None if is_adsb else float(t_g[k - n_a]),
+                position_m=ned[k],
+                velocity_mps=vel[k],
+                icao=int(msg.ICAO_address) if is_adsb else None,
+            )
+        )
+    return out
 
 
 @dataclass(frozen=True)
