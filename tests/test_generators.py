@@ -135,12 +135,12 @@ def test_converging_flows_share_the_centre() -> None:
 @pytest.mark.parametrize(
     ("kind", "params", "fragment"),
     [
-        ("spiral", {}, "generator: expected one of"),
+        ("spiral", {}, "kind: expected one of"),
         ("crossing", {"angel_deg": 45}, "angel_deg: expected one of"),
         ("crossing", {"angle_deg": "wide"}, "angle_deg: expected a finite number"),
         ("crossing", {"t_cpa_s": 100.0}, "t_cpa_s: expected at most"),
         ("random_pairwise", {"t_cpa_s": [2.0, 1.0]}, "t_cpa_s: expected [lo, hi] with lo <= hi"),
-        ("ring", {"n_aircraft": 200}, "ring layout"),
+        ("ring", {"n_aircraft": 200}, "starts are"),
         ("crossing", {"speed_policy": "flyable"}, "aircraft: expected a profile name"),
     ],
 )

@@ -42,7 +42,7 @@ from typing import Any
 
 from atm_dnf.batch.overrides import apply_overrides, key_problem
 from atm_dnf.errors import InputError
-from atm_dnf.generators import generate
+from atm_dnf.generators import GENERATORS, generate
 from atm_dnf.scenario.fields import show
 from atm_dnf.scenario.loader import load_scenario, read_toml, scenario_to_toml
 from atm_dnf.scenario.model import Scenario
@@ -199,8 +199,8 @@ def _sources(data: Mapping[str, Any], check: _Checker) -> list[_Source]:
         seed = entry.get("seed", 0)
         params = entry.get("params", {})
         bad = False
-        if not isinstance(kind, str):
-            check.add(key + ".kind", "a generator kind (see atm-dnf generate --help)", show(kind))
+        if not isinstance(kind, str) or kind not in GENERATORS:
+            check.add(key + ".kind", "one of " + ", ".join(GENERATORS), show(kind))
             bad = True
         if not _is_int(count) or count < 1:
             check.add(key + ".count", "a positive integer", show(count))
@@ -215,7 +215,7 @@ def _sources(data: Mapping[str, Any], check: _Checker) -> list[_Source]:
             continue
         try:
             encounters = generate(
-                str(kind), int(count), int(seed), dict(params), str(check.path), f"{key}."
+                str(kind), int(count), int(seed), dict(params), str(check.path), f"{key}.params."
             )
         except InputError as err:
             check.extend(err.problems)

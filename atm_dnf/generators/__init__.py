@@ -138,9 +138,7 @@ def parse_generator_params(
     """
     if kind not in GENERATORS:
         kinds = ", ".join(GENERATORS)
-        raise InputError(
-            [f'{source}: {prefix or "generator"}: expected one of {kinds}, got "{kind}"']
-        )
+        raise InputError([f'{source}: kind: expected one of {kinds}, got "{kind}"'])
     spec = GENERATORS[kind]
     common_names = {f.name for f in fields(CommonParams)}
     own_names = {f.name for f in fields(spec.params_type)}

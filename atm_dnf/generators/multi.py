@@ -178,6 +178,8 @@ def _antipodal_legs(
 ) -> tuple[list[Leg], dict[str, float]]:
     """Legs from each start to its jittered antipode (redrawn until they fit)."""
     speed = common.nominal_speed_mps()
+    # the starts do not depend on the draws: refuse a crowded layout at once
+    check_legs([Leg(p.copy(), np.array([speed, 0.0, 0.0]), 0.0) for p in starts], common)
     last = ""
     for _ in range(params.max_tries):
         goals = np.array(
