@@ -75,8 +75,13 @@ class EnvelopeSpec:
 
     @property
     def min_turn_radius_m(self) -> float:
-        """Turn radius at cruise speed and the turn-rate limit [m]."""
-        return self.cruise_speed_mps / self.max_turn_rate_radps
+        """Radius of the tightest turn the envelope guarantees at every speed [m].
+
+        The turn-rate limit holds at every envelope speed, so at the maximum
+        speed the turn radius is ``max_speed / max_turn_rate``; a capture region
+        smaller than that can be circled forever without being entered.
+        """
+        return self.max_speed_mps / self.max_turn_rate_radps
 
 
 @dataclass(frozen=True)
@@ -123,7 +128,8 @@ class AircraftProfile:
     envelope : EnvelopeSpec
     failure : FailureLimits
     capture_radius_m : float
-        Default capture radius of the flyable policy [m] (>= the turn radius).
+        Default capture radius of the flyable policy [m] (>= the turn radius at
+        the maximum speed, :attr:`EnvelopeSpec.min_turn_radius_m`).
     gains : AutopilotGains
     measured : dict of str to float
         The JSBSim measurements the envelope was chosen from.
@@ -405,8 +411,8 @@ def parse_profile(data: Mapping[str, Any], source: Path) -> AircraftProfile:
         if float(capture_radius) < turn_radius:  # type: ignore[arg-type]
             out.add(
                 "capture.radius_m",
-                f"at least the cruise turn radius {turn_radius:.0f} m "
-                "(cruise_speed_mps / max_turn_rate)",
+                f"at least the turn radius {turn_radius:.0f} m "
+                "(max_speed_mps / max_turn_rate)",
                 capture_radius,
             )
     if out.lines:

@@ -133,6 +133,7 @@ class Autopilot:
             course_corr = clip(-math.atan(cross / (v * g.cross_track_time_s)), -bound, bound)
             gamma_corr = clip(math.atan(below / (v * g.vertical_track_time_s)), -bound, bound)
         gamma_target = clip(ref.gamma_rad + gamma_corr, -lim.max_descent_rad, lim.max_climb_rad)
+        gamma_target, protected = self._speed_protection(gamma_target, airframe.airspeed_mps)
         bank_cmd = self.lateral.bank_target(
             ref.course_rad, ref.course_rate_radps, course_corr, airframe, dt_s, ref.gamma_rate_radps
         )
@@ -146,7 +147,36 @@ class Autopilot:
             bank_cmd_rad=bank_cmd,
             cross_track_m=cross,
             height_error_m=below,
-            envelope_saturated=ref.saturated or self.lateral.envelope_limited,
+            envelope_saturated=ref.saturated or self.lateral.envelope_limited or protected,
             control_saturated=self.lateral.saturated or self.longitudinal.saturated,
         )
         return SurfaceCommands(elevator, aileron, rudder, throttle)
+
+    def _speed_protection(self, gamma_rad: float, airspeed_mps: float) -> tuple[float, bool]:
+        """Trade flight path for airspeed outside the speed range.
+
+        Below ``min_speed`` the allowed climb falls linearly from ``max_climb`` to
+        ``-max_descent`` at ``(1 - band) min_speed``; above ``max_speed`` the allowed
+        descent falls to a climb at ``(1 + band) max_speed`` (``band`` =
+        ``speed_protection_fraction``). This is what keeps an aircraft whose
+        throttle is already at its stop (climbing near its ceiling) from
+        decelerating into a stall while holding the commanded flight path.
+
+        Returns
+        -------
+        (gamma_rad, active) : the protected flight-path target and whether it changed.
+        """
+        lim = self.limits
+        band = lim.speed_protection_fraction
+        span = lim.max_climb_rad + lim.max_descent_rad
+        low = lim.min_speed_mps
+        if airspeed_mps < low:
+            allowed = lim.max_climb_rad - span * (low - airspeed_mps) / (band * low)
+            if gamma_rad > allowed:
+                return max(allowed, -lim.max_descent_rad), True
+        high = lim.max_speed_mps
+        if airspeed_mps > high:
+            allowed = -lim.max_descent_rad + span * (airspeed_mps - high) / (band * high)
+            if gamma_rad < allowed:
+                return min(allowed, lim.max_climb_rad), True
+        return gamma_rad, False

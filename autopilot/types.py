@@ -108,6 +108,10 @@ class AutopilotLimits:
         Bound on the course / flight-path correction of the position loop.
     gamma_soft_limit_s : float
         Time constant of the flight-path reference's approach to its limits [s].
+    speed_protection_fraction : float
+        Width of the speed-protection bands below the minimum and above the
+        maximum speed, as a fraction of that speed (see
+        :meth:`Autopilot._speed_protection`).
     """
 
     min_speed_mps: float
@@ -125,6 +129,7 @@ class AutopilotLimits:
     max_gamma_error_rad: float = math.radians(5.0)
     max_path_correction_rad: float = math.radians(20.0)
     gamma_soft_limit_s: float = 1.0
+    speed_protection_fraction: float = 0.05
 
 
 @dataclass(frozen=True)

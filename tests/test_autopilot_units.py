@@ -370,3 +370,29 @@ def test_longitudinal_outputs_stay_in_actuator_range() -> None:
             s = airframe(airspeed_mps=v, gamma_rad=-float(gamma_t), pitch_rad=-float(gamma_t))
             assert -1.0 <= lon.elevator(float(gamma_t), s, DT) <= 1.0
             assert 0.0 <= lon.throttle(50.0, float(gamma_t), s, DT) <= 1.0
+
+
+def test_speed_protection_trades_climb_for_airspeed() -> None:
+    """A plant that cannot sustain the commanded climb (throttle authority removed):
+    with speed protection the
+    flight path gives way and the airspeed stays above 0.95 of the minimum."""
+
+    class WeakEngine(PointMass):
+        def advance(self, elevator: float, aileron: float, throttle: float, dt: float) -> None:
+            super().advance(elevator, aileron, 0.6, dt)  # throttle has no effect
+            self.v -= 1.5 * dt  # and drag is higher: no climb is sustainable at 33 m/s
+
+    plant = WeakEngine()
+    ap = Autopilot(GAINS, LIMITS, TRIM)
+    ap.reset(plant.state())
+    speeds, gammas = [], []
+    for k in range(round(120.0 / DT)):
+        out = ap.update(
+            Targets(LIMITS.min_speed_mps, 1.0 if k * DT < 5.0 else 0.0, 0.0), plant.state(), DT
+        )
+        plant.advance(out.elevator, out.aileron, out.throttle, DT)
+        speeds.append(plant.v)
+        gammas.append(plant.gamma)
+    assert min(speeds) > 0.95 * LIMITS.min_speed_mps - 0.5
+    assert gammas[-1] < 0.5 * LIMITS.max_climb_rad  # it had to give up most of the climb
+    assert ap.diagnostics.envelope_saturated

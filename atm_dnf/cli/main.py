@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "atm_dnf.cli.run",
     "atm_dnf.cli.generate",
     "atm_dnf.cli.batch",
+    "atm_dnf.cli.compare",
 )
 
 

@@ -1,0 +1,64 @@
+"""``atm-dnf compare SCENARIO --out DIR [--open-loop]``: the same planner on both flight models.
+
+Writes ``DIR/kinematic`` and ``DIR/jsbsim`` run folders (and ``DIR/jsbsim_open_loop``
+with ``--open-loop``: JSBSim flying the kinematic run's command history), then
+``DIR/tracking.csv`` (one row per agent: deviation between the models, autopilot
+tracking errors, time saturated, separation and arrival in each) and the overlay
+figures ``DIR/plots/compare_*.png``. The scenario is validated as a JSBSim
+scenario first (aircraft profiles, flyable policy): exit 2 if it is not. Exit 0
+when every run completed, 3 when one failed while simulating (its folder says why;
+``tracking.csv`` is still written from what was logged).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from atm_dnf.errors import InputError
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register the ``compare`` subcommand."""
+    parser = subparsers.add_parser(
+        "compare",
+        help="run one scenario on the kinematic and the JSBSim model and compare them",
+        description="Run the same planner on the kinematic model and on JSBSim 6-DOF aircraft; "
+        "write both run folders, tracking.csv and overlay figures under DIR.",
+    )
+    parser.add_argument("scenario", type=Path, metavar="SCENARIO", help="scenario TOML file")
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="output folder (default runs/NAME_compare)"
+    )
+    parser.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="also replay the kinematic run's commands into JSBSim "
+        "(tracking error without replanning)",
+    )
+    parser.add_argument("--seed", type=int, metavar="N", help="override simulation.seed")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.set_defaults(execute=execute)
+
+
+def execute(args: argparse.Namespace) -> int:
+    """Run the ``compare`` subcommand; returns the exit code."""
+    from atm_dnf.cli.run import load_with_overrides
+    from atm_dnf.comparison import run_comparison
+
+    if args.seed is not None and args.seed < 0:
+        raise InputError([f"--seed: expected a non-negative integer, got {args.seed}"])
+    scenario = load_with_overrides(args.scenario, model="jsbsim", seed=args.seed)
+    out = args.out if args.out is not None else Path("runs") / f"{scenario.name}_compare"
+    if out.exists() and not out.is_dir():
+        raise InputError([f"{out}: --out: expected a folder, got an existing file"])
+    outcome = run_comparison(scenario, out, open_loop=args.open_loop, plots=not args.no_plots)
+    for name, status in outcome.statuses.items():
+        reason = outcome.reasons[name]
+        print(f"{name:17s} {out / name}  {status}{': ' + reason if reason else ''}")
+    print(f"tracking:         {outcome.tracking_csv}")
+    if outcome.exit_code != 0:
+        sys.stderr.write("atm-dnf: a run failed while simulating (see its events.csv)\n")
+    return outcome.exit_code
