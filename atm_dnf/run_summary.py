@@ -195,8 +195,12 @@ def separation_events(
         starts = np.flatnonzero(inside & ~np.concatenate([[False], inside[:-1]]))
         for k in starts:
             events.append(
-                (float(t_s[k]), ids[a], "loss_of_clearance",
-                 f"{ids[a]}-{ids[b]} at {dist[k, p]:.4g} m < clearance {clearance:.4g} m")
+                (
+                    float(t_s[k]),
+                    ids[a],
+                    "loss_of_clearance",
+                    f"{ids[a]}-{ids[b]} at {dist[k, p]:.4g} m < clearance {clearance:.4g} m",
+                )
             )
     norm = np.linalg.norm(position_m, axis=2)
     for i, agent_id in enumerate(ids):

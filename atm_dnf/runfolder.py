@@ -90,7 +90,7 @@ def states_frame(result: RunResult) -> pd.DataFrame:
     )
     # Flight-model diagnostics (JSBSim: autopilot references, flown commands) as extra columns.
     for name, values in result.model_diagnostics.items():
-        df[name] = flat(values[: t_count])
+        df[name] = flat(values[:t_count])
     return df
 
 
@@ -122,7 +122,9 @@ def events_frame(result: RunResult) -> pd.DataFrame:
     rows = [(e.t_s, e.agent, e.kind, e.detail) for e in result.events]
     rows += separation_events(result.scenario, result.t_s, result.position_m, result.active)
     if result.status != "ok" and not any(r[2] == "run_failed" for r in rows):
-        rows.append((float(result.t_s[-1]) if len(result.t_s) else 0.0, "", "run_failed", result.reason))
+        rows.append(
+            (float(result.t_s[-1]) if len(result.t_s) else 0.0, "", "run_failed", result.reason)
+        )
     df = pd.DataFrame(rows, columns=["t_s", "agent", "kind", "detail"])
     return df.sort_values("t_s", kind="stable").reset_index(drop=True)
 

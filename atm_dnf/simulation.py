@@ -168,12 +168,16 @@ class Simulation:
     ) -> None:
         self.scenario = scenario
         self.envelope = make_envelope(scenario)
-        self.flight_model = flight_model if flight_model is not None else make_flight_model(scenario)
-        self.surveillance = surveillance if surveillance is not None else make_surveillance(scenario)
+        self.flight_model = (
+            flight_model if flight_model is not None else make_flight_model(scenario)
+        )
+        self.surveillance = (
+            surveillance if surveillance is not None else make_surveillance(scenario)
+        )
         self.planner = planner if planner is not None else make_planner(scenario)
         sim = scenario.simulation
         self.physics_hz = sim.physics_hz
-        self.n_ticks = int(round(sim.duration_s * sim.physics_hz))
+        self.n_ticks = round(sim.duration_s * sim.physics_hz)
         self.planner_every = sim.physics_hz // sim.planner_hz
         self.log_every = sim.physics_hz // sim.log_hz
         self.radius_m = agent_radii(scenario)
@@ -208,11 +212,18 @@ class Simulation:
                 t = tick / self.physics_hz
                 self.surveillance.update(tick, t, state)
                 for ev in self.surveillance.drain_events():
-                    events.append(RunEvent(ev.t_s, ids[ev.agent] if ev.agent >= 0 else "", ev.kind, ev.detail))
+                    events.append(
+                        RunEvent(ev.t_s, ids[ev.agent] if ev.agent >= 0 else "", ev.kind, ev.detail)
+                    )
                 if tick % self.planner_every == 0:
                     tracks = self.surveillance.tracks(t)
                     obs = build_observations(
-                        state, self.radius_m, self.goal_m, self.goal_attitude_rad, tracks, self.envelope
+                        state,
+                        self.radius_m,
+                        self.goal_m,
+                        self.goal_attitude_rad,
+                        tracks,
+                        self.envelope,
                     )
                     out = self.planner.plan(obs)
                     guard = out.guard_active & state.active
@@ -220,18 +231,30 @@ class Simulation:
                     guard_since_log |= guard
                     phi, v_terms = out.phi, out.lyapunov_terms
                     u, omega = out.u_mps, out.omega_radps
-                    state, u, omega = self._apply_capture(t, state, u, omega, captured_at, events, ids)
+                    state, u, omega = self._apply_capture(
+                        t, state, u, omega, captured_at, events, ids
+                    )
                     commands = Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
                 if tick % self.log_every == 0:
-                    buf.store(tick // self.log_every, t, state, commands, phi, v_terms,
-                              saturated_since_log, guard_since_log)
+                    buf.store(
+                        tick // self.log_every,
+                        t,
+                        state,
+                        commands,
+                        phi,
+                        v_terms,
+                        saturated_since_log,
+                        guard_since_log,
+                    )
                     buf.store_diagnostics(tick // self.log_every, self.flight_model.diagnostics())
                     saturated_since_log[:] = False
                     guard_since_log[:] = False
                 if tick == self.n_ticks:
                     break
                 if self.scenario.simulation.stop_when_all_arrived and not np.any(state.active):
-                    events.append(RunEvent(t, "", "all_left", "every aircraft has left the encounter"))
+                    events.append(
+                        RunEvent(t, "", "all_left", "every aircraft has left the encounter")
+                    )
                     break
                 state = self.flight_model.step(commands, dt)
                 saturated_since_log |= self.flight_model.last_saturated
@@ -246,8 +269,12 @@ class Simulation:
         for i in range(n):
             if guard_count[i]:
                 events.append(
-                    RunEvent(float(buf.last_t()), ids[i], "speed_guard",
-                             f"|u| bound hit at {int(guard_count[i])} planner ticks")
+                    RunEvent(
+                        float(buf.last_t()),
+                        ids[i],
+                        "speed_guard",
+                        f"|u| bound hit at {int(guard_count[i])} planner ticks",
+                    )
                 )
         link_stats = self.surveillance.statistics()
         self.surveillance.close()
@@ -279,14 +306,22 @@ class Simulation:
         """Flyable policy: detect capture, then leave or hold the goal course."""
         if self.capture is None:
             return state, u, omega
-        newly = self.capture.captured(state, self.goal_m, self.goal_attitude_rad) & np.isnan(captured_at)
+        newly = self.capture.captured(state, self.goal_m, self.goal_attitude_rad) & np.isnan(
+            captured_at
+        )
         for i in np.flatnonzero(newly):
             captured_at[i] = t
-            events.append(RunEvent(t, ids[i], "captured", f"within {self.capture.radius_m[i]:.1f} m of its goal"))
+            events.append(
+                RunEvent(
+                    t, ids[i], "captured", f"within {self.capture.radius_m[i]:.1f} m of its goal"
+                )
+            )
         done = ~np.isnan(captured_at)
         if not np.any(done):
             return state, u, omega
-        hold_u, hold_omega = hold_goal_commands(state, self.goal_attitude_rad, self.envelope, self.capture)
+        hold_u, hold_omega = hold_goal_commands(
+            state, self.goal_attitude_rad, self.envelope, self.capture
+        )
         u = np.where(done, hold_u, u)
         omega = np.where(done[:, None], hold_omega, omega)
         if self.capture.after_capture == "leave" and np.any(newly):

@@ -82,7 +82,9 @@ class FleetState:
     @property
     def velocity_mps(self) -> FloatArray:
         """Velocity ``speed * J`` in NED [m/s], shape (N, 3)."""
-        j = forward_unit_vector(self.orientation_rad[:, ELEVATION], self.orientation_rad[:, AZIMUTH])
+        j = forward_unit_vector(
+            self.orientation_rad[:, ELEVATION], self.orientation_rad[:, AZIMUTH]
+        )
         return self.speed_mps[:, None] * j
 
     def copy(self) -> FleetState:

@@ -20,15 +20,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from atm_dnf.dnf.planner import DNFPlanner  # noqa: E402
-from atm_dnf.observation import build_observations  # noqa: E402
-from atm_dnf.paths import scenarios_dir  # noqa: E402
-from atm_dnf.scenario.loader import load_scenario  # noqa: E402
-from atm_dnf.simulation import Simulation, initial_fleet_state  # noqa: E402
-from atm_dnf.surveillance.tracks import TrackTable  # noqa: E402
-from benchmarks.scenes import sphere_swap  # noqa: E402
+import numpy as np
 
-import numpy as np  # noqa: E402
+from atm_dnf.dnf.planner import DNFPlanner
+from atm_dnf.observation import build_observations
+from atm_dnf.paths import scenarios_dir
+from atm_dnf.scenario.loader import load_scenario
+from atm_dnf.simulation import Simulation, initial_fleet_state
+from atm_dnf.surveillance.tracks import TrackTable
+from benchmarks.scenes import sphere_swap
 
 
 def median_time(fn, repeats: int) -> float:
@@ -83,8 +83,10 @@ def main() -> None:
         ticks = 200 if n <= 64 else 50
         sps = steps_per_second(n, ticks)
         base = base or sps
-        print(f"| N = {n}: simulated steps per second (planner every step) | {sps:,.0f} "
-              f"({sps / base:.2f} x N=4) |")
+        print(
+            f"| N = {n}: simulated steps per second (planner every step) | {sps:,.0f} "
+            f"({sps / base:.2f} x N=4) |"
+        )
     vec, loop = vectorised_vs_loop(64, repeats)
     print(f"| N = 64: one planner tick, vectorised | {vec * 1e3:.2f} ms |")
     print(f"| N = 64: one planner tick, per-agent loop | {loop * 1e3:.2f} ms |")

@@ -14,7 +14,9 @@ from atm_dnf.scenario.model import (
 )
 
 
-def sphere_swap(n_agents: int, *, seed: int = 0, duration_s: float = 0.2, hz: int = 1000) -> Scenario:
+def sphere_swap(
+    n_agents: int, *, seed: int = 0, duration_s: float = 0.2, hz: int = 1000
+) -> Scenario:
     """N agents near a sphere of radius 0.8, each heading for the antipode (product form).
 
     The protected radius shrinks with N so that the agents fit: 0.3 / sqrt(N), capped at 0.05.
@@ -41,7 +43,9 @@ def sphere_swap(n_agents: int, *, seed: int = 0, duration_s: float = 0.2, hz: in
     return Scenario(
         name=f"sphere_{n_agents}",
         world=World(1.0),
-        simulation=SimulationSettings(duration_s=duration_s, physics_hz=hz, planner_hz=hz, log_hz=50),
+        simulation=SimulationSettings(
+            duration_s=duration_s, physics_hz=hz, planner_hz=hz, log_hz=50
+        ),
         planner=PlannerParams(collision_form="product"),
         surveillance=SurveillanceSettings(),
         agents=tuple(agents),

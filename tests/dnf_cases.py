@@ -22,7 +22,9 @@ class Configuration:
     valid: np.ndarray
 
 
-def random_configurations(rng: np.random.Generator, m: int, k: int, spread: float = 0.7) -> Configuration:
+def random_configurations(
+    rng: np.random.Generator, m: int, k: int, spread: float = 0.7
+) -> Configuration:
     """M random agents, each with K random neighbours (about 80 % valid)."""
     return Configuration(
         q=rng.uniform(-spread, spread, (m, 3)),

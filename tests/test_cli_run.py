@@ -45,12 +45,21 @@ def short_scenario(tmp_path: Path) -> Path:
     return path
 
 
-def test_run_writes_the_run_folder_and_figures(short_scenario: Path, tmp_path: Path, capsys) -> None:
+def test_run_writes_the_run_folder_and_figures(
+    short_scenario: Path, tmp_path: Path, capsys
+) -> None:
     out = tmp_path / "run"
     assert main(["run", str(short_scenario), "--out", str(out), "--seed", "7"]) == 0
     printed = capsys.readouterr().out
     assert str(out / "plots") in printed
-    for name in ("manifest.json", "states.csv", "summary.csv", "pairs.csv", "events.csv", "scenario.toml"):
+    for name in (
+        "manifest.json",
+        "states.csv",
+        "summary.csv",
+        "pairs.csv",
+        "events.csv",
+        "scenario.toml",
+    ):
         assert (out / name).is_file(), name
     assert len(list((out / "plots").glob("*.png"))) >= 3
     manifest = json.loads((out / "manifest.json").read_text())
@@ -63,7 +72,9 @@ def test_run_writes_the_run_folder_and_figures(short_scenario: Path, tmp_path: P
     assert main(["validate", str(out / "scenario.toml")]) == 0
 
 
-def test_jsbsim_override_on_a_scenario_without_aircraft_is_refused(short_scenario: Path, capsys) -> None:
+def test_jsbsim_override_on_a_scenario_without_aircraft_is_refused(
+    short_scenario: Path, capsys
+) -> None:
     assert main(["run", str(short_scenario), "--model", "jsbsim"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err and all(str(short_scenario) in line for line in err)
@@ -97,12 +108,19 @@ def test_missing_scenario_file_exits_2(tmp_path: Path, capsys) -> None:
 def test_python_dash_m_runs_the_cli() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "atm_dnf", "validate", str(scenarios_dir() / "seed_4agents.toml")],
-        capture_output=True, text=True, timeout=120, check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     assert "ok (4 agents)" in proc.stdout
     help_proc = subprocess.run(
-        [sys.executable, "-m", "atm_dnf", "--help"], capture_output=True, text=True, timeout=120, check=False
+        [sys.executable, "-m", "atm_dnf", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert help_proc.returncode == 0
     for command in ("validate", "run"):

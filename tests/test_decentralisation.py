@@ -26,16 +26,24 @@ PERMUTATION_RATE_TOL = 1e-8
 
 PLANNERS = [
     pytest.param(DNFPlanner.from_params(PlannerParams(), 1.0, "paper"), id="product"),
-    pytest.param(DNFPlanner.from_params(PlannerParams(collision_form="relations"), 1.0, "paper"), id="relations"),
     pytest.param(
-        DNFPlanner.from_params(PlannerParams(sensing_radius_m=0.5, X=0.3), 1.0, "paper"), id="product-sensing"
+        DNFPlanner.from_params(PlannerParams(collision_form="relations"), 1.0, "paper"),
+        id="relations",
+    ),
+    pytest.param(
+        DNFPlanner.from_params(PlannerParams(sensing_radius_m=0.5, X=0.3), 1.0, "paper"),
+        id="product-sensing",
     ),
 ]
 
 
-def _fleet(rng: np.random.Generator, n: int) -> tuple[FleetState, np.ndarray, np.ndarray, np.ndarray]:
+def _fleet(
+    rng: np.random.Generator, n: int
+) -> tuple[FleetState, np.ndarray, np.ndarray, np.ndarray]:
     pos = rng.uniform(-0.6, 0.6, (n, 3))
-    ori = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-3, 3, n)])
+    ori = np.column_stack(
+        [rng.uniform(-0.3, 0.3, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-3, 3, n)]
+    )
     state = FleetState(pos, ori, rng.uniform(-0.5, 1.0, n))
     goal = rng.uniform(-0.6, 0.6, (n, 3))
     goal_att = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(-3, 3, n)])
@@ -93,7 +101,9 @@ def test_planning_all_at_once_equals_planning_each_alone(planner: DNFPlanner) ->
         alone = planner.plan(obs.select(i))
         assert alone.u_mps.shape == (1,)
         np.testing.assert_allclose(alone.u_mps[0], batch.u_mps[i], rtol=BATCH_TOL, atol=BATCH_TOL)
-        np.testing.assert_allclose(alone.omega_radps[0], batch.omega_radps[i], rtol=BATCH_TOL, atol=BATCH_TOL)
+        np.testing.assert_allclose(
+            alone.omega_radps[0], batch.omega_radps[i], rtol=BATCH_TOL, atol=BATCH_TOL
+        )
         np.testing.assert_allclose(alone.phi[0], batch.phi[i], rtol=BATCH_TOL, atol=BATCH_TOL)
 
 
@@ -108,5 +118,8 @@ def test_permuting_agents_permutes_commands(planner: DNFPlanner) -> None:
     # the neighbour order within a row changes, so sums are re-associated: not bits
     np.testing.assert_allclose(out.u_mps, base.u_mps[perm], rtol=BATCH_TOL, atol=BATCH_TOL)
     np.testing.assert_allclose(
-        out.omega_radps, base.omega_radps[perm], rtol=PERMUTATION_RATE_TOL, atol=PERMUTATION_RATE_TOL
+        out.omega_radps,
+        base.omega_radps[perm],
+        rtol=PERMUTATION_RATE_TOL,
+        atol=PERMUTATION_RATE_TOL,
     )

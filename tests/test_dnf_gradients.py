@@ -36,11 +36,18 @@ def _phi(c: Configuration, params: PotentialParams, q=None, q_nbr=None) -> np.nd
 
 CASES = [
     pytest.param(PotentialParams(collision_form="product"), id="product"),
-    pytest.param(PotentialParams(collision_form="product", sensing_radius=0.5, X=0.3), id="product-sensing"),
+    pytest.param(
+        PotentialParams(collision_form="product", sensing_radius=0.5, X=0.3), id="product-sensing"
+    ),
     pytest.param(PotentialParams(collision_form="relations"), id="relations"),
-    pytest.param(PotentialParams(collision_form="relations", sensing_radius=0.5, X=0.3), id="relations-sensing"),
-    pytest.param(PotentialParams(collision_form="product", f_form="quintic", workspace_form="smooth", k=4.0),
-                 id="product-quintic-smooth-k4"),
+    pytest.param(
+        PotentialParams(collision_form="relations", sensing_radius=0.5, X=0.3),
+        id="relations-sensing",
+    ),
+    pytest.param(
+        PotentialParams(collision_form="product", f_form="quintic", workspace_form="smooth", k=4.0),
+        id="product-quintic-smooth-k4",
+    ),
 ]
 
 
@@ -62,7 +69,9 @@ def test_gradients_match_central_differences(params: PotentialParams) -> None:
         for slot in range(N_NEIGHBOURS):
             dn = np.zeros_like(c.q_nbr)
             dn[:, slot, axis] = STEP
-            fd = (_phi(c, params, q_nbr=c.q_nbr + dn) - _phi(c, params, q_nbr=c.q_nbr - dn)) / (2 * STEP)
+            fd = (_phi(c, params, q_nbr=c.q_nbr + dn) - _phi(c, params, q_nbr=c.q_nbr - dn)) / (
+                2 * STEP
+            )
             err = np.abs(fd - value.grad_nbr[:, slot, axis]) / scale
             worst = max(worst, float(err[regular].max()))
     assert worst <= REL_TOL
@@ -73,7 +82,14 @@ def test_invalid_neighbours_have_no_gradient() -> None:
     c = random_configurations(rng, 200, 5)
     for form in ("product", "relations"):
         value = evaluate_potential(
-            c.q, c.r, c.q_goal, c.goal_dir, c.q_nbr, c.r_nbr, c.valid, PotentialParams(collision_form=form)
+            c.q,
+            c.r,
+            c.q_goal,
+            c.goal_dir,
+            c.q_nbr,
+            c.r_nbr,
+            c.valid,
+            PotentialParams(collision_form=form),
         )
         assert np.all(value.grad_nbr[~c.valid] == 0.0)
 
@@ -84,7 +100,13 @@ def test_relations_form_is_finite_for_many_neighbours() -> None:
     c = random_configurations(rng, 50, 40, spread=0.9)
     for form in ("product", "relations"):
         value = evaluate_potential(
-            c.q, c.r, c.q_goal, c.goal_dir, c.q_nbr, c.r_nbr, np.ones_like(c.valid),
+            c.q,
+            c.r,
+            c.q_goal,
+            c.goal_dir,
+            c.q_nbr,
+            c.r_nbr,
+            np.ones_like(c.valid),
             PotentialParams(collision_form=form),
         )
         assert np.all(np.isfinite(value.phi))

@@ -39,8 +39,14 @@ def test_phi_is_one_on_contact(form: str) -> None:
     for distance in (0.1, 0.07):
         q_nbr = (q + np.array([distance, 0.0, 0.0]))[:, None, :]
         value = evaluate_potential(
-            q, r, np.zeros((1, 3)), forward_unit_vector(np.zeros(1), np.zeros(1)),
-            q_nbr, np.array([[0.05]]), np.array([[True]]), PotentialParams(collision_form=form),
+            q,
+            r,
+            np.zeros((1, 3)),
+            forward_unit_vector(np.zeros(1), np.zeros(1)),
+            q_nbr,
+            np.array([[0.05]]),
+            np.array([[True]]),
+            PotentialParams(collision_form=form),
         )
         assert value.contact[0]
         assert value.phi[0] == pytest.approx(1.0, abs=EXACT)
@@ -57,8 +63,13 @@ def test_phi_is_one_on_the_boundary(form: str, workspace_form: str) -> None:
     q = direction * (1.0 - r)[:, None]  # sphere touches the boundary from inside
     goal = rng.uniform(-0.3, 0.3, (100, 3))
     value = evaluate_potential(
-        q, r, goal, forward_unit_vector(np.zeros(100), np.zeros(100)),
-        np.full((100, 1, 3), 0.0) - 0.2, np.full((100, 1), 0.05), np.ones((100, 1), dtype=bool),
+        q,
+        r,
+        goal,
+        forward_unit_vector(np.zeros(100), np.zeros(100)),
+        np.full((100, 1, 3), 0.0) - 0.2,
+        np.full((100, 1), 0.05),
+        np.ones((100, 1), dtype=bool),
         PotentialParams(collision_form=form, workspace_form=workspace_form),
     )
     assert np.allclose(value.phi, 1.0, atol=1e-9)
@@ -68,9 +79,14 @@ def test_phi_is_held_at_one_beyond_the_boundary_with_an_inward_descent() -> None
     """The paper's agent 2 starts with its sphere crossing the boundary."""
     q = np.array([[0.0, -0.9, -0.4]])
     value = evaluate_potential(
-        q, np.array([0.05]), np.array([[0.0, 0.9, 0.2]]),
+        q,
+        np.array([0.05]),
+        np.array([[0.0, 0.9, 0.2]]),
         forward_unit_vector(np.zeros(1), np.array([np.pi / 2])),
-        np.array([[[0.9, 0.0, 0.0]]]), np.array([[0.05]]), np.array([[True]]), PotentialParams(),
+        np.array([[[0.9, 0.0, 0.0]]]),
+        np.array([[0.05]]),
+        np.array([[True]]),
+        PotentialParams(),
     )
     assert value.outside[0]
     assert value.phi[0] == pytest.approx(1.0, abs=EXACT)
@@ -85,7 +101,13 @@ def test_phi_is_zero_at_the_goal(form: str) -> None:
     # neighbours far enough that G > X (product: 0.8^3 > 0.05), so f = 0 at the goal
     q_nbr = c.q[:, None, :] + np.array([[0.9, 0.0, 0.0], [0.0, 0.9, 0.0], [0.0, 0.0, 0.9]])
     value = evaluate_potential(
-        c.q, c.r, c.q, c.goal_dir, q_nbr, c.r_nbr, np.ones((500, 3), dtype=bool),
+        c.q,
+        c.r,
+        c.q,
+        c.goal_dir,
+        q_nbr,
+        c.r_nbr,
+        np.ones((500, 3), dtype=bool),
         PotentialParams(collision_form=form),
     )
     far = ~value.outside

@@ -36,8 +36,10 @@ def test_climbing_straight_line_matches_closed_form() -> None:
     model.reset(FleetState(np.zeros((2, 3)), ori, np.zeros(2)))
     end = _run(model, Commands(np.array([3.0, 1.0]), np.zeros((2, 3))), 0.05, 40)
     el, az = ori[:, 1], ori[:, 2]
-    expected = np.array([3.0, 1.0])[:, None] * 2.0 * np.column_stack(
-        [np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), -np.sin(el)]
+    expected = (
+        np.array([3.0, 1.0])[:, None]
+        * 2.0
+        * np.column_stack([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), -np.sin(el)])
     )
     np.testing.assert_allclose(end.position_m, expected, atol=1e-12)
     assert end.position_m[0, 2] < 0.0  # positive elevation climbs: z (down) decreases
@@ -45,6 +47,7 @@ def test_climbing_straight_line_matches_closed_form() -> None:
 
 def test_simpson_integration_is_fourth_order() -> None:
     """Halving dt divides the error of a climbing turn by about 2^4."""
+
     def error(steps: int) -> float:
         model = KinematicModel(1)
         model.reset(FleetState(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1)))
@@ -61,7 +64,9 @@ def test_simpson_integration_is_fourth_order() -> None:
 
 def test_inactive_agents_do_not_move() -> None:
     model = KinematicModel(2)
-    model.reset(FleetState(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2), np.array([True, False])))
+    model.reset(
+        FleetState(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2), np.array([True, False]))
+    )
     end = _run(model, Commands(np.ones(2), np.ones((2, 3))), 0.1, 10)
     assert np.all(end.position_m[1] == 0.0) and np.all(end.orientation_rad[1] == 0.0)
     assert end.position_m[0, 0] > 0.0

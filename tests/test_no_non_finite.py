@@ -12,7 +12,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from atm_dnf.dnf.control import dnf_commands
 from atm_dnf.dnf.planner import DNFPlanner
 from atm_dnf.dnf.potential import evaluate_potential
 from atm_dnf.observation import build_observations
@@ -36,8 +35,13 @@ def _plan(pos, ori, speed, goal, goal_att, radius=0.05):
     state = FleetState(np.asarray(pos, float), np.asarray(ori, float), np.asarray(speed, float))
     n = state.n_agents
     r = np.full(n, radius)
-    obs = build_observations(state, r, np.asarray(goal, float), np.asarray(goal_att, float),
-                             TrackTable.from_truth(state, r))
+    obs = build_observations(
+        state,
+        r,
+        np.asarray(goal, float),
+        np.asarray(goal_att, float),
+        TrackTable.from_truth(state, r),
+    )
     return PLANNER, obs, PLANNER.plan(obs)
 
 
@@ -51,7 +55,9 @@ def test_heading_perpendicular_to_the_gradient_gives_a_bounded_speed() -> None:
     planner, obs, _ = _plan(pos, np.zeros((2, 3)), [0.0, 1.0], goal, np.zeros((2, 2)))
     x = planner.normalise(obs)
     gd = forward_unit_vector(x.goal_angles[:, 0], x.goal_angles[:, 1])
-    grad = evaluate_potential(x.q, x.r, x.q_goal, gd, x.q_nbr, x.r_nbr, x.valid, planner.potential).grad_own[0]
+    grad = evaluate_potential(
+        x.q, x.r, x.q_goal, gd, x.q_nbr, x.r_nbr, x.valid, planner.potential
+    ).grad_own[0]
     # turn agent 0 so that its forward axis is exactly normal to its gradient: P_0 = 0
     perp = np.cross(grad, [0.0, 0.0, 1.0])
     azimuth = np.arctan2(perp[1], perp[0])
@@ -74,7 +80,13 @@ def test_contact_and_goal_give_finite_commands() -> None:
 def test_starting_on_or_across_the_boundary_gives_finite_commands(radius_fraction: float) -> None:
     centre = radius_fraction * (1.0 - 0.05)
     pos = [[centre, 0.0, 0.0], [-0.5, 0.0, 0.0]]
-    _, _, out = _plan(pos, [[0, 0, np.pi], [0, 0, 0]], [0.0, 0.0], [[-0.5, 0.3, 0], [0.5, 0.3, 0]], np.zeros((2, 2)))
+    _, _, out = _plan(
+        pos,
+        [[0, 0, np.pi], [0, 0, 0]],
+        [0.0, 0.0],
+        [[-0.5, 0.3, 0], [0.5, 0.3, 0]],
+        np.zeros((2, 2)),
+    )
     assert _finite(out)
     assert out.u_mps[0] != 0.0  # driven back inside, not frozen
 
@@ -88,9 +100,17 @@ def test_starting_on_or_across_the_boundary_gives_finite_commands(radius_fractio
 def test_random_states_give_finite_bounded_commands(n: int, seed: int, radius: float) -> None:
     rng = np.random.default_rng(seed)
     pos = rng.uniform(-0.99, 0.99, (n, 3))
-    ori = np.column_stack([rng.uniform(-3, 3, n), rng.uniform(-1.5, 1.5, n), rng.uniform(-3.2, 3.2, n)])
-    _, _, out = _plan(pos, ori, rng.uniform(-5, 5, n), rng.uniform(-0.9, 0.9, (n, 3)),
-                      np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-3.2, 3.2, n)]), radius)
+    ori = np.column_stack(
+        [rng.uniform(-3, 3, n), rng.uniform(-1.5, 1.5, n), rng.uniform(-3.2, 3.2, n)]
+    )
+    _, _, out = _plan(
+        pos,
+        ori,
+        rng.uniform(-5, 5, n),
+        rng.uniform(-0.9, 0.9, (n, 3)),
+        np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-3.2, 3.2, n)]),
+        radius,
+    )
     assert _finite(out)
     assert np.all(np.abs(out.u_mps) <= U_BOUND)
 
@@ -99,13 +119,30 @@ def test_a_run_starting_at_the_boundary_never_feeds_nan_to_the_dynamics() -> Non
     """Three agents start with their spheres touching or crossing the boundary (0.5 s, 1 kHz)."""
     agents = (
         AgentSpec("B1", 0.05, (0.95, 0.0, 0.0), (0.0, 0.0, np.pi), (-0.5, 0.0, 0.0), (0.0, np.pi)),
-        AgentSpec("B2", 0.05, (0.0, 0.97, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, -0.5, 0.1), (0.0, -np.pi / 2)),
-        AgentSpec("B3", 0.05, (-0.6, -0.6, -0.37), (0.0, 0.0, np.pi / 4), (0.5, 0.5, 0.0), (0.0, np.pi / 4)),
+        AgentSpec(
+            "B2",
+            0.05,
+            (0.0, 0.97, 0.0),
+            (0.0, 0.0, -np.pi / 2),
+            (0.0, -0.5, 0.1),
+            (0.0, -np.pi / 2),
+        ),
+        AgentSpec(
+            "B3",
+            0.05,
+            (-0.6, -0.6, -0.37),
+            (0.0, 0.0, np.pi / 4),
+            (0.5, 0.5, 0.0),
+            (0.0, np.pi / 4),
+        ),
     )
     scenario = Scenario(
-        name="boundary", world=World(1.0),
+        name="boundary",
+        world=World(1.0),
         simulation=SimulationSettings(duration_s=0.5, physics_hz=1000, planner_hz=1000, log_hz=100),
-        planner=PlannerParams(), surveillance=SurveillanceSettings(), agents=agents,
+        planner=PlannerParams(),
+        surveillance=SurveillanceSettings(),
+        agents=agents,
     )
     result = Simulation(scenario).run()  # the FlightModel refuses non-finite commands
     assert result.status == "ok", result.reason

@@ -20,7 +20,11 @@ from atm_dnf.simulation import Simulation
 
 def _kinematic_scenarios() -> list[Path]:
     paths = sorted(scenarios_dir().glob("*.toml"))
-    return [p for p in paths if load_scenario(p).simulation.model == "kinematic" and p.stem != "seed_4agents"]
+    return [
+        p
+        for p in paths
+        if load_scenario(p).simulation.model == "kinematic" and p.stem != "seed_4agents"
+    ]
 
 
 @pytest.mark.slow
@@ -33,4 +37,6 @@ def test_shipped_scenario_is_safe_and_converges(path: Path) -> None:
     pairs = summarise_pairs(scenario, result.t_s, result.position_m, result.active)
     assert not pairs["violated"].any(), pairs[pairs["violated"]].to_string()
     assert not summary["left_workspace"].any()
-    assert summary["arrived"].all(), summary[["agent", "final_position_error_m", "final_azimuth_error_rad"]].to_string()
+    assert summary["arrived"].all(), summary[
+        ["agent", "final_position_error_m", "final_azimuth_error_rad"]
+    ].to_string()

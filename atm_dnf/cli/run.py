@@ -27,9 +27,15 @@ def add_parser(subparsers: Any) -> None:
         description="Simulate one scenario and write its run folder (CSV files, manifest, plots).",
     )
     parser.add_argument("scenario", type=Path, metavar="SCENARIO", help="scenario TOML file")
-    parser.add_argument("--model", choices=["kinematic", "jsbsim"], help="override simulation.model")
-    parser.add_argument("--out", type=Path, metavar="DIR", help="run folder (default runs/NAME[_MODEL])")
-    parser.add_argument("--seed", type=_non_negative_int, metavar="N", help="override simulation.seed")
+    parser.add_argument(
+        "--model", choices=["kinematic", "jsbsim"], help="override simulation.model"
+    )
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="run folder (default runs/NAME[_MODEL])"
+    )
+    parser.add_argument(
+        "--seed", type=_non_negative_int, metavar="N", help="override simulation.seed"
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.set_defaults(execute=execute)
 
@@ -44,10 +50,16 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
-def load_with_overrides(path: Path, *, model: str | None = None, seed: int | None = None) -> Scenario:
+def load_with_overrides(
+    path: Path, *, model: str | None = None, seed: int | None = None
+) -> Scenario:
     """Read a scenario file, apply CLI overrides to its table, and validate the result."""
     mapping = read_toml(path)
-    simulation = dict(mapping.get("simulation", {})) if isinstance(mapping.get("simulation", {}), dict) else mapping.get("simulation")
+    simulation = (
+        dict(mapping.get("simulation", {}))
+        if isinstance(mapping.get("simulation", {}), dict)
+        else mapping.get("simulation")
+    )
     if isinstance(simulation, dict):
         if model is not None:
             simulation["model"] = model
@@ -78,7 +90,9 @@ def execute(args: argparse.Namespace) -> int:
     if not args.no_plots:
         print(f"figures:    {outcome.out_dir / 'plots'}")
     if outcome.exit_code != 0:
-        sys.stderr.write(f"atm-dnf: run failed: {outcome.reason} (see {outcome.out_dir / 'events.csv'})\n")
+        sys.stderr.write(
+            f"atm-dnf: run failed: {outcome.reason} (see {outcome.out_dir / 'events.csv'})\n"
+        )
     else:
         print(f"status:     ok ({outcome.wall_time_s:.1f} s wall time)")
     return outcome.exit_code

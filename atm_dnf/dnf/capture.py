@@ -16,7 +16,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.state import AZIMUTH, BANK, ELEVATION, BoolArray, Envelope, FleetState, FloatArray, wrap_angle
+from atm_dnf.state import (
+    AZIMUTH,
+    BANK,
+    ELEVATION,
+    BoolArray,
+    Envelope,
+    FleetState,
+    FloatArray,
+    wrap_angle,
+)
 
 
 @dataclass(frozen=True)
@@ -58,10 +67,14 @@ class CaptureRule:
             k_phi=tuple(scenario.planner.k_phi),  # type: ignore[arg-type]
         )
 
-    def captured(self, state: FleetState, goal_m: FloatArray, goal_attitude_rad: FloatArray) -> BoolArray:
+    def captured(
+        self, state: FleetState, goal_m: FloatArray, goal_attitude_rad: FloatArray
+    ) -> BoolArray:
         """Which aircraft are inside their capture region now, shape (N,)."""
         distance = np.linalg.norm(state.position_m - goal_m, axis=1)
-        heading_error = np.abs(wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1]))
+        heading_error = np.abs(
+            wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1])
+        )
         return (distance <= self.radius_m) & (heading_error <= self.heading_tol_rad)
 
 

@@ -206,7 +206,9 @@ def _reference_rate(
 ) -> FloatArray:
     """d/dt of the smoothed (elevation, azimuth) references along the flow, shape (M, 2)."""
     v_own = u[:, None] * own_dir
-    speed = np.maximum(np.linalg.norm(v_own, axis=1), np.max(np.linalg.norm(v_nbr, axis=2), axis=1, initial=0.0))
+    speed = np.maximum(
+        np.linalg.norm(v_own, axis=1), np.max(np.linalg.norm(v_nbr, axis=2), axis=1, initial=0.0)
+    )
     moving = speed > 0.0
     h = np.where(moving, _FD_DISPLACEMENT / np.where(moving, speed, 1.0), 0.0)
 

@@ -51,7 +51,9 @@ class DNFPlanner:
     @staticmethod
     def from_params(params: PlannerParams, world_radius_m: float, speed_policy: str) -> DNFPlanner:
         """Build from the scenario's ``[planner]`` table."""
-        sensing = None if params.sensing_radius_m is None else params.sensing_radius_m / world_radius_m
+        sensing = (
+            None if params.sensing_radius_m is None else params.sensing_radius_m / world_radius_m
+        )
         potential = PotentialParams(
             k=params.k,
             eps_nh=params.eps_nh,
@@ -109,7 +111,9 @@ class DNFPlanner:
             V_i and the guard flags.
         """
         forward_only = self.speed_policy == "flyable"
-        out = dnf_commands(self.normalise(obs), self.potential, self.gains, forward_only=forward_only)
+        out = dnf_commands(
+            self.normalise(obs), self.potential, self.gains, forward_only=forward_only
+        )
         u = out.u * self.world_radius_m
         if forward_only:
             lo = np.where(np.isfinite(obs.min_speed_mps), obs.min_speed_mps, 0.0)

@@ -93,14 +93,20 @@ def clip_to_envelope(
     w = commands.omega_radps.copy()
     el = state.orientation_rad[:, ELEVATION]
     bank = state.orientation_rad[:, BANK]
-    w[:, AZIMUTH] = np.clip(w[:, AZIMUTH], -envelope.max_turn_rate_radps, envelope.max_turn_rate_radps)
+    w[:, AZIMUTH] = np.clip(
+        w[:, AZIMUTH], -envelope.max_turn_rate_radps, envelope.max_turn_rate_radps
+    )
     w[:, ELEVATION] = np.clip(
         w[:, ELEVATION], -envelope.max_elevation_rate_radps, envelope.max_elevation_rate_radps
     )
     w[:, ELEVATION] = np.clip(
-        w[:, ELEVATION], (-envelope.max_descent_rad - el) / dt_s, (envelope.max_climb_rad - el) / dt_s
+        w[:, ELEVATION],
+        (-envelope.max_descent_rad - el) / dt_s,
+        (envelope.max_climb_rad - el) / dt_s,
     )
-    w[:, BANK] = np.clip(w[:, BANK], (-envelope.max_bank_rad - bank) / dt_s, (envelope.max_bank_rad - bank) / dt_s)
+    w[:, BANK] = np.clip(
+        w[:, BANK], (-envelope.max_bank_rad - bank) / dt_s, (envelope.max_bank_rad - bank) / dt_s
+    )
     saturated = (u_c != u) | np.any(w != commands.omega_radps, axis=1)
     return ClippedCommands(Commands(u_c, w), saturated)
 
@@ -170,7 +176,12 @@ class FlightModel(ABC):
         if not (dt_s > 0.0 and np.isfinite(dt_s)):
             raise ValueError(f"dt_s: expected a positive finite step, got {dt_s}")
         if not (np.all(np.isfinite(commands.u_mps)) and np.all(np.isfinite(commands.omega_radps))):
-            bad = int(np.flatnonzero(~np.isfinite(commands.u_mps) | ~np.all(np.isfinite(commands.omega_radps), axis=1))[0])
+            bad = int(
+                np.flatnonzero(
+                    ~np.isfinite(commands.u_mps)
+                    | ~np.all(np.isfinite(commands.omega_radps), axis=1)
+                )[0]
+            )
             raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
         state = self.state
         if self.envelope is not None:
@@ -189,7 +200,9 @@ class FlightModel(ABC):
         flying the commands it is given (it cannot stop).
         """
         state = self.state
-        self._state = FleetState(state.position_m, state.orientation_rad, state.speed_mps, active.copy())
+        self._state = FleetState(
+            state.position_m, state.orientation_rad, state.speed_mps, active.copy()
+        )
 
     @staticmethod
     def _check_finite(state: FleetState) -> None:
