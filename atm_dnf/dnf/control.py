@@ -144,6 +144,7 @@ def dnf_commands(
     gains: ControlGains,
     *,
     forward_only: bool = False,
+    speed_bounds: tuple[FloatArray, FloatArray] | None = None,
 ) -> ControlOutput:
     """The control law (3)-(5) for a batch of agents.
 
@@ -156,6 +157,12 @@ def dnf_commands(
     forward_only : bool
         ``flyable`` policy: sgn(p_i) is fixed to -1 (follow the descent
         direction of Phi) and the caller clamps u to the speed envelope.
+    speed_bounds : (lo, hi) arrays of shape (M,), optional
+        With ``forward_only``: the speed envelope in workspace radii per second.
+        The reference rate d/dt phi_nh is then evaluated along the speed the
+        aircraft will fly (u clamped to it), not along the unclamped law (3a),
+        which can exceed it by orders of magnitude and turns the feed-forward
+        into a high-gain loop that a lagging 6-DOF aircraft cannot follow.
     """
     goal_dir = forward_unit_vector(x.goal_angles[:, 0], x.goal_angles[:, 1])
     own_dir = forward_unit_vector(x.angles[:, 1], x.angles[:, 2])
@@ -176,7 +183,8 @@ def dnf_commands(
     u = np.where(pot.contact, 0.0, u)
 
     ref = reference_angles(grad, s, x.goal_angles, gains.eps)
-    ref_rate = _reference_rate(x, potential, gains.eps, s, goal_dir, u * 1.0, own_dir, v_nbr)
+    u_flown = u if speed_bounds is None else np.clip(u, speed_bounds[0], speed_bounds[1])
+    ref_rate = _reference_rate(x, potential, gains.eps, s, goal_dir, u_flown, own_dir, v_nbr)
 
     k1, k2, k3 = gains.k_phi
     err_el = wrap_angle(x.angles[:, 1] - ref[:, 0])

@@ -111,13 +111,18 @@ class DNFPlanner:
             V_i and the guard flags.
         """
         forward_only = self.speed_policy == "flyable"
+        lo = np.where(np.isfinite(obs.min_speed_mps), obs.min_speed_mps, 0.0)
+        hi = np.where(np.isfinite(obs.max_speed_mps), obs.max_speed_mps, np.inf)
+        bounds = (lo / self.world_radius_m, hi / self.world_radius_m) if forward_only else None
         out = dnf_commands(
-            self.normalise(obs), self.potential, self.gains, forward_only=forward_only
+            self.normalise(obs),
+            self.potential,
+            self.gains,
+            forward_only=forward_only,
+            speed_bounds=bounds,
         )
         u = out.u * self.world_radius_m
         if forward_only:
-            lo = np.where(np.isfinite(obs.min_speed_mps), obs.min_speed_mps, 0.0)
-            hi = np.where(np.isfinite(obs.max_speed_mps), obs.max_speed_mps, np.inf)
             u = np.clip(u, lo, hi)
         return PlanOutput(
             u_mps=u,
