@@ -148,3 +148,18 @@ def test_receive_path_survives_garbage(signing):
         assert np.all(np.isfinite(arr[tt.valid])), name
     events = sv.drain_events()
     assert len(events) <= 1001 and events[-1].kind == "events_suppressed"
+
+
+def test_decode_packets_survives_mutated_packets():
+    """The fast path for the fleet's own packets is robust too (20,000 mutations)."""
+    rng = np.random.default_rng(SEED)
+    key = key_from_passphrase("fuzz key")
+    genuine = _genuine_packets(key)
+    rx = SecureMAVLink(key=key)
+    accepted = 0
+    for _ in range(20_000):
+        packets = [_mutate(rng, genuine[int(rng.integers(len(genuine)))]) for _ in range(2)]
+        msgs, rejections = rx.decode_packets(packets)
+        assert len(msgs) + len(rejections) == 2
+        accepted += len(msgs)
+    assert accepted < 20_000 * 2 * 0.2  # mutations are caught (CRC, length, signature)

@@ -135,3 +135,32 @@ def test_shared_verifier_plus_guards_equals_decoder_per_receiver():
             )
     for g, d in zip(guards, decoders, strict=True):
         assert g.stream_timestamps == d.guard.stream_timestamps
+
+
+def test_decode_packets_agrees_with_the_byte_stream_parser():
+    """The fleet's fast path (known packet boundaries) takes the same decisions."""
+    rng = np.random.default_rng(5)
+    streams = (
+        SecureMAVLink(key=KEY, guard=ReplayGuard()),
+        SecureMAVLink(key=KEY, guard=ReplayGuard()),
+    )
+    senders = [
+        _sender(system_id=1),
+        _sender(key=WRONG_KEY, system_id=2),
+        _sender(key=None, system_id=3),
+    ]
+    sent: list[bytes] = []
+    for step in range(300):
+        if sent and rng.random() < 0.2:
+            packet = sent[int(rng.integers(len(sent)))]  # replay
+        else:
+            packet = _heartbeat(senders[int(rng.integers(3))], 1.0 + 0.01 * step)
+            sent.append(packet)
+        if rng.random() < 0.2:  # corrupt one byte
+            b = bytearray(packet)
+            b[int(rng.integers(len(b)))] ^= 0x10
+            packet = bytes(b)
+        a_msgs, a_rej = streams[0].parse_datagram(packet)
+        b_msgs, b_rej = streams[1].decode_packets([packet])
+        assert [m.get_type() for m in a_msgs] == [m.get_type() for m in b_msgs]
+        assert [r.reason for r in a_rej][:1] == [r.reason for r in b_rej][:1]

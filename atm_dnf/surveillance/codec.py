@@ -218,26 +218,32 @@ class Broadcaster:
             rel_q = fields.m_to_mm(-np.asarray(position_m, dtype=float)[:, 2])
             hdg = fields.azimuth_to_cdeg(att[:, 2])
             sat = sat | np.any(vel_q.saturated, axis=1) | rel_q.saturated
+        # plain Python ints and floats for pymavlink (numpy scalars are slow to pack)
+        lat_l, lon_l, alt_l = lat_q.value.tolist(), lon_q.value.tolist(), alt_q.value.tolist()
+        hdg_l, att_l, sat_l = hdg.tolist(), att.tolist(), sat.tolist()
+        if self.message == ADSB_VEHICLE:
+            hor_l, ver_l = hor_q.value.tolist(), ver_q.value.tolist()
+        else:
+            rel_l, vel_l = rel_q.value.tolist(), vel_q.value.tolist()
+        nan = float("nan")
         out: list[Datagram] = []
         for row, k in enumerate(index):
             link = self._links[k]
             ident = self.identities[k]
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
-            roll, pitch, yaw = (float(a) for a in att[row])
-            att_msg = common.MAVLink_attitude_message(
-                t_ms, roll, pitch, yaw, float("nan"), float("nan"), float("nan")
-            )
+            roll, pitch, yaw = att_l[row]
+            att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, nan, nan, nan)
             if self.message == ADSB_VEHICLE:
                 pos_msg: Any = common.MAVLink_adsb_vehicle_message(
                     ident.icao,
-                    int(lat_q.value[row]),
-                    int(lon_q.value[row]),
+                    lat_l[row],
+                    lon_l[row],
                     common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-                    int(alt_q.value[row]),
-                    int(hdg[row]),
-                    int(hor_q.value[row]),
-                    int(ver_q.value[row]),
+                    alt_l[row],
+                    hdg_l[row],
+                    hor_l[row],
+                    ver_l[row],
                     ident.callsign,
                     common.ADSB_EMITTER_TYPE_UAV,
                     0,
@@ -245,19 +251,12 @@ class Broadcaster:
                     0,
                 )
             else:
+                vx, vy, vz = vel_l[row]
                 pos_msg = common.MAVLink_global_position_int_message(
-                    t_ms,
-                    int(lat_q.value[row]),
-                    int(lon_q.value[row]),
-                    int(alt_q.value[row]),
-                    int(rel_q.value[row]),
-                    int(vel_q.value[row, 0]),
-                    int(vel_q.value[row, 1]),
-                    int(vel_q.value[row, 2]),
-                    int(hdg[row]),
+                    t_ms, lat_l[row], lon_l[row], alt_l[row], rel_l[row], vx, vy, vz, hdg_l[row]
                 )
             out.append(
-                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), bool(sat[row]))
+                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), sat_l[row])
             )
         return out
 

@@ -46,7 +46,7 @@ from atm_dnf.errors import InputError, problem
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.scenario.model import Scenario, SurveillanceSettings
 from atm_dnf.state import BoolArray, FleetState, FloatArray
-from atm_dnf.surveillance.channel import BLOCKED, LOST, OUT_OF_RANGE, ChannelModel
+from atm_dnf.surveillance.channel import BLOCKED, DELIVERED, LOST, OUT_OF_RANGE, ChannelModel
 from atm_dnf.surveillance.codec import (
     POSITION_MESSAGES,
     Broadcaster,
@@ -220,7 +220,7 @@ class MavlinkSurveillance(Surveillance):
         self._verifier = SecureMAVLink(key=self.key, guard=None)
         self._guards = [ReplayGuard() for _ in range(n)]
         self._decoders = [SecureMAVLink(key=self.key, guard=ReplayGuard()) for _ in range(n)]
-        self._queue: list[tuple[float, int, int, _Transmission]] = []
+        self._queue: list[tuple[float, int, tuple[int, ...], _Transmission]] = []
         self._seq = itertools.count()
         self._stats = [LinkStatistics() for _ in range(n)]
         self._age_sum_s = np.zeros(n)  # [s] sum of valid track ages at the planner ticks
@@ -280,8 +280,16 @@ class MavlinkSurveillance(Surveillance):
             self._tlog += stamp
             self._tlog += packet
 
-    def _decode_once(self, datagrams: list[Datagram], intruder: int | None) -> list[_Transmission]:
-        parsed = [self._verifier.parse_datagram(d.data) for d in datagrams]
+    def _decode_once(
+        self, datagrams: list[Datagram], intruder: int | None, *, as_stream: bool = False
+    ) -> list[_Transmission]:
+        """Verify and decode datagrams once for all receivers. Transmitted datagrams
+        keep their packet boundaries; raw bytes (``as_stream``) go through the
+        byte-stream parser."""
+        if as_stream:
+            parsed = [self._verifier.parse_datagram(d.data) for d in datagrams]
+        else:
+            parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
         reports, bad = interpret([p[0] for p in parsed], self.frame)
         return [
             _Transmission(d, reports[k], parsed[k][1] + bad[k], intruder)
@@ -318,12 +326,16 @@ class MavlinkSurveillance(Surveillance):
                     self._event(
                         t_s, j, "field_saturated", "a field of its broadcast hit its range limit"
                     )
+            groups: dict[float, list[int]] = {}
             for i in range(n):
                 code = int(fate.code[j, i])
                 if code in (LOST, OUT_OF_RANGE, BLOCKED):
                     self._stats[i].dropped += tx.n_packets
-                elif code == 0:
-                    self._push(t_s + float(fate.delay_s[j, i]), i, tx)
+                elif code == DELIVERED:
+                    groups.setdefault(float(fate.delay_s[j, i]), []).append(i)
+            # copies arriving together travel as one queue entry (same order per receiver)
+            for delay, receivers in groups.items():
+                self._push(t_s + delay, tuple(receivers), tx)
 
     def _transmit_intruder(self, k: int, intruder: Intruder, t_s: float, truth: FleetState) -> None:
         datagram = intruder.transmit(t_s, truth)
@@ -334,21 +346,27 @@ class MavlinkSurveillance(Surveillance):
             if self.decode_per_receiver
             else self._decode_once([datagram], k)[0]
         )
-        for i in range(self.n_agents):
-            if self._listening[i]:
-                self._push(t_s + self.settings.latency_s, i, tx)
+        listening = tuple(int(i) for i in np.flatnonzero(self._listening))
+        if listening:
+            self._push(t_s + self.settings.latency_s, listening, tx)
 
-    def _push(self, arrival_s: float, receiver: int, tx: _Transmission) -> None:
-        heapq.heappush(self._queue, (arrival_s, next(self._seq), receiver, tx))
+    def _push(self, arrival_s: float, receivers: tuple[int, ...], tx: _Transmission) -> None:
+        heapq.heappush(self._queue, (arrival_s, next(self._seq), receivers, tx))
 
     # --- receive ----------------------------------------------------------------------
 
     def _deliver_until(self, t_s: float) -> None:
         q = self._queue
         while q and q[0][0] <= t_s + ARRIVAL_EPS_S:
-            _, _, receiver, tx = heapq.heappop(q)
-            if self._listening[receiver]:
-                self._receive(receiver, tx, t_s)
+            _, _, receivers, tx = heapq.heappop(q)
+            listening = [r for r in receivers if self._listening[r]]
+            if not listening:
+                continue
+            if self.decode_per_receiver or tx.intruder is not None or len(listening) == 1:
+                for r in listening:
+                    self._receive(r, tx, t_s)
+            else:
+                self._receive_group(listening, tx, t_s)
 
     def _receive(self, r: int, tx: _Transmission, t_s: float) -> None:
         """Receiver ``r`` processes its copy of ``tx`` at time ``t_s``."""
@@ -357,7 +375,19 @@ class MavlinkSurveillance(Surveillance):
             reports_b, bad = interpret([messages], self.frame)
             reports, rejections = reports_b[0], rejections + bad[0]
         else:
-            reports, rejections = self.receive_verified(self._guards[r], tx.reports, tx.rejections)
+            guard = self._guards[r] if self.key is not None else None
+            reports, rejections = self.receive_verified(guard, tx.reports, tx.rejections)
+        self._receive_filtered(r, reports, rejections, tx, t_s)
+
+    def _receive_filtered(
+        self,
+        r: int,
+        reports: list[Report],
+        rejections: list[Rejection],
+        tx: _Transmission,
+        t_s: float,
+    ) -> None:
+        """Store what receiver ``r`` accepted of ``tx``; count and report the rest."""
         updates = merge_reports(reports, t_s)
         accepted = len(reports)
         for u in updates:
@@ -388,6 +418,45 @@ class MavlinkSurveillance(Surveillance):
                     )
             self._counters.spoofed_rejected += len(rejections)
 
+    def _receive_group(self, receivers: list[int], tx: _Transmission, t_s: float) -> None:
+        """Fast path of :meth:`_receive` for a fleet datagram reaching several receivers at
+        once: merge once, store with one vectorised assignment per update. Receivers whose
+        replay rule rejects a packet, and anything unusual, take the per-receiver path."""
+        if tx.rejections:
+            for r in receivers:
+                self._receive(r, tx, t_s)
+            return
+        fast: list[int] = []
+        for r in receivers:
+            guard = self._guards[r] if self.key is not None else None
+            if guard is not None:
+                kept, rej = self.receive_verified(guard, tx.reports, [])
+                if rej:
+                    self._receive_filtered(r, kept, rej, tx, t_s)
+                    continue
+            fast.append(r)
+        if not fast:
+            return
+        updates = merge_reports(tx.reports, t_s)
+        plain = all(
+            (k := self.store.fleet_slot(u.system_id)) is not None
+            and k not in fast
+            and (u.icao is None or u.icao == self.store.expected_icao(u.system_id))
+            for u in updates
+        )
+        if not plain:
+            for r in fast:
+                self._receive_filtered(r, tx.reports, [], tx, t_s)
+            return
+        rr = np.asarray(fast, dtype=np.int64)
+        for u in updates:
+            k = self.store.fleet_slot(u.system_id)
+            assert k is not None
+            self.store.apply_fleet(rr, k, u)
+        n_reports = len(tx.reports)
+        for r in fast:
+            self._stats[r].delivered += n_reports
+
     def inject(self, receiver: int, data: bytes, t_s: float) -> None:
         """Hand raw bytes to ``receiver`` now, as if they had just arrived over the air
         (fuzzing, replaying recorded traffic). Never raises on garbage."""
@@ -395,7 +464,7 @@ class MavlinkSurveillance(Surveillance):
         tx = (
             _Transmission(datagram, [], [], None)
             if self.decode_per_receiver
-            else self._decode_once([datagram], None)[0]
+            else self._decode_once([datagram], None, as_stream=True)[0]
         )
         self._receive(receiver, tx, t_s)
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -98,6 +99,13 @@ def verify_signature(key: bytes, packet: bytes | bytearray) -> bool:
     """Whether the 6-byte signature of a signed MAVLink 2 packet matches ``key``."""
     digest = hashlib.sha256(key + bytes(packet[:-6])).digest()[:6]
     return hmac.compare_digest(digest, bytes(packet[-6:]))
+
+
+@dataclass(frozen=True)
+class _BadBytes:
+    """Stand-in for pymavlink's BAD_DATA message when classifying a rejection."""
+
+    data: bytes
 
 
 @dataclass(frozen=True)
@@ -213,6 +221,37 @@ class SecureMAVLink(common.MAVLink):
             messages.append(msg)
         if self.buf_len() > 0:
             rejections.append(Rejection(MALFORMED, f"{self.buf_len()} trailing bytes"))
+        return messages, rejections
+
+    def decode_packets(self, packets: Sequence[bytes]) -> tuple[list[Any], list[Rejection]]:
+        """Decode packets whose boundaries are known (a datagram as its sender built it).
+
+        Same checks as :meth:`parse_datagram` (length, CRC, signature, replay rule)
+        through pymavlink's ``decode``, without the byte-stream parser: the fast
+        path for the fleet's own broadcasts. Never raises.
+        """
+        messages: list[Any] = []
+        rejections: list[Rejection] = []
+        for packet in packets:
+            self._last_reject = None
+            if len(packet) < 8 or packet[0] not in (
+                common.PROTOCOL_MARKER_V1,
+                common.PROTOCOL_MARKER_V2,
+            ):
+                rejections.append(Rejection(MALFORMED, "not a MAVLink packet"))
+                continue
+            if packet[0] == common.PROTOCOL_MARKER_V2 and packet[2] & ~_IFLAG_SIGNED:
+                rejections.append(Rejection(MALFORMED, "unknown incompat flags", int(packet[5])))
+                continue
+            try:
+                msg = self.decode(bytearray(packet))
+            except common.MAVError as err:
+                rejections.append(self._classify(err.message, _BadBytes(packet)))
+                continue
+            except Exception as err:
+                rejections.append(Rejection(MALFORMED, f"{type(err).__name__}: {err}"))
+                continue
+            messages.append(msg)
         return messages, rejections
 
     def _classify(self, reason: str, msg: Any) -> Rejection:

@@ -132,6 +132,38 @@ class TrackStore:
                 self.attitude_rad[receiver, k] = update.attitude_rad
         return None
 
+    def apply_fleet(self, receivers: np.ndarray, k: int, update: StateUpdate) -> None:
+        """:meth:`apply` of one update from fleet slot ``k`` at many receivers at once.
+
+        The caller has excluded receiver ``k`` itself and checked the identity.
+        """
+        r = np.asarray(receivers, dtype=np.int64)
+        if update.position_m is not None and update.t_position_s is not None:
+            rr = r[update.t_position_s >= self.t_position_s[r, k]]
+            if rr.size:
+                self.version += 1
+                self.has_position[rr, k] = True
+                self.t_position_s[rr, k] = update.t_position_s
+                self.position_m[rr, k] = update.position_m
+                self.velocity_mps[rr, k] = (
+                    update.velocity_mps if update.velocity_mps is not None else 0.0
+                )
+        if update.attitude_rad is not None and update.t_attitude_s is not None:
+            rr = r[update.t_attitude_s >= self.t_attitude_s[r, k]]
+            if rr.size:
+                self.version += 1
+                self.has_attitude[rr, k] = True
+                self.t_attitude_s[rr, k] = update.t_attitude_s
+                self.attitude_rad[rr, k] = update.attitude_rad
+
+    def fleet_slot(self, system_id: int) -> int | None:
+        """Slot of a fleet system id (None if not in the fleet)."""
+        return self._slot_of.get(system_id)
+
+    def expected_icao(self, system_id: int) -> int:
+        """Registered ICAO address of a fleet system id."""
+        return self._icao[system_id]
+
     def build(
         self, t_s: float, *, dead_reckoning: bool, max_age_s: float
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
