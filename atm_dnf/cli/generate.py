@@ -25,7 +25,7 @@ def _params_help() -> str:
     for name, spec in GENERATORS.items():
         lines.append(f"{name}: {spec.description}")
         lines.append("  " + ", ".join(_field_text(f) for f in dataclasses.fields(spec.params_type)))
-    lines.append("a default of none means: relative to the world scale (see the docs).")
+    lines.append("none = relative to the world scale (see docs/encounter-studies.md).")
     return "\n".join(lines)
 
 
