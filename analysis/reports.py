@@ -93,7 +93,7 @@ def collect(out: Path) -> pd.DataFrame:
             except Exception:  # a broken partial folder: keep the row without metrics
                 metrics = {}
         for key, value in metrics.items():
-            row[key] = np.nan if value is None else value
+            row[key] = _number(value)
         for m in MINIMA:
             key = f"los_{m}_count"
             if key in row:
@@ -104,6 +104,13 @@ def collect(out: Path) -> pd.DataFrame:
         return df
     df = _add_model_deviation(df, out, grid_keys)
     return df.sort_values("run_id", kind="stable").reset_index(drop=True)
+
+
+def _number(value: Any) -> float:
+    """A metric from JSON: None -> NaN, "inf" / "-inf" -> +-inf."""
+    if value is None:
+        return math.nan
+    return float(value)
 
 
 def _cell(value: Any) -> Any:

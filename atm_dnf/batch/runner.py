@@ -45,12 +45,15 @@ def finished_ids(out: Path) -> set[str]:
 
 
 def clean_stale(out: Path) -> int:
-    """Remove ``out/.tmp-*`` folders left by a killed batch; return how many."""
-    count = 0
-    for p in out.glob(TMP_PREFIX + "*"):
+    """Remove ``out/.tmp-*`` folders left by a killed batch, and run folders without a
+    readable record (never published by this runner); return how many."""
+    stale = list(out.glob(TMP_PREFIX + "*"))
+    runs = out / RUNS
+    if runs.is_dir():
+        stale += [p for p in runs.iterdir() if p.is_dir() and read_record(p) is None]
+    for p in stale:
         shutil.rmtree(p, ignore_errors=True)
-        count += 1
-    return count
+    return len(stale)
 
 
 def write_plan(study: Study, out: Path) -> None:
