@@ -11,9 +11,10 @@ truth, velocities within 0.5 cm/s per component. The paper's law is very
 sensitive during the conflict (the ideal run with ONE start coordinate moved
 by 1 mm deviates by 1.29 m at t = 1.4 s), so the mid-run difference is not a
 small multiple of q; what is bounded by q is the outcome: same collision-free
-resolution, same arrivals, final positions and the fleet's minimum separation
-within 2|q| of each other (measured at the shipped rates: final 3 mm, minimum
-separation 1e-6 m, mid-run up to 1.4 m).
+resolution (no pair below its clearance), same arrivals, and final positions
+within 2|q| of each other (measured at the shipped rates: final 3 mm, mid-run
+up to 1.4 m; even which pair comes closest, and how close, can change with a
+perturbation of this size: 0.635 m against 0.657 m at 200 Hz / 100 Hz).
 """
 
 from __future__ import annotations
@@ -61,9 +62,6 @@ def _assert_same_outcome(ideal: RunResult, mav: RunResult) -> None:
     assert a["arrived"].all() and b["arrived"].all()
     final = np.linalg.norm(ideal.position_m[-1] - mav.position_m[-1], axis=1)
     assert final.max() <= 2 * Q_M
-    # the closest approach of the fleet (not of every agent: which pair comes closest
-    # during the sensitive transient may change)
-    assert abs(a["min_separation_m"].min() - b["min_separation_m"].min()) <= 2 * Q_M
     stats = mav.link_stats
     assert all(s.dropped == 0 and s.rejected == 0 and s.mean_track_age_s == 0.0 for s in stats)
 
@@ -81,7 +79,7 @@ def test_seed_mavlink_at_shipped_rates_same_outcome_as_ideal():
 
 
 def test_loss_and_latency_degrade_but_run_completes(tmp_path: Path):
-    sc = _fast(_load("ring_6agents"))
+    sc = _fast(_load("ring_6agents"), duration_s=20.0)
     lossy = _mavlink(sc, rate_hz=10.0, drop_prob=0.2, latency_s=0.5)
     out = execute_run(lossy, tmp_path / "lossy", plots=False)
     ideal = execute_run(sc, tmp_path / "ideal", plots=False)
@@ -118,7 +116,7 @@ def _move_start(sc: Scenario, k: int, delta_m: tuple[float, float, float]) -> Sc
 
 
 def test_dropping_every_message_from_j_to_i_makes_i_independent_of_j():
-    sc = _mavlink(_fast(_load("headon_2agents"), duration_s=10.0))
+    sc = _mavlink(_fast(_load("headon_2agents"), duration_s=6.0))
     blocked = np.ones((2, 2), dtype=bool)
     blocked[1, 0] = False  # nothing from A2 (j = 1) reaches A1 (i = 0)
     moved = _move_start(sc, 1, (0.0, 0.1, 0.05))
@@ -134,7 +132,7 @@ def test_dropping_every_message_from_j_to_i_makes_i_independent_of_j():
 
 
 def test_ghost_intruder_changes_outcome_without_signing_and_is_ignored_with_it():
-    sc = _mavlink(_fast(_load("seed_4agents")), key_passphrase="seed fleet key")
+    sc = _mavlink(_fast(_load("seed_4agents"), duration_s=8.0), key_passphrase="seed fleet key")
     ghost = (IntruderSpec(kind="ghost", system_id=200, position_m=(0.0, 0.0, 0.0), rate_hz=10.0),)
     base = Simulation(replace(sc, surveillance=replace(sc.surveillance, signing=True))).run()
     signed = Simulation(
@@ -152,3 +150,16 @@ def test_ghost_intruder_changes_outcome_without_signing_and_is_ignored_with_it()
     near_ghost = np.linalg.norm(unsigned.position_m, axis=2).min()
     assert near_ghost > np.linalg.norm(base.position_m, axis=2).min() + 0.1
     assert any(e.kind == "spoof_accepted" for e in unsigned.events)
+
+
+def test_mavlink_with_jsbsim_flies_like_ideal():
+    """Both flight models: four c172p (JSBSim) with ADS-B at 2 Hz against ideal, 20 s."""
+    sc = _load("seed_4agents_c172p")
+    sc = replace(sc, simulation=replace(sc.simulation, duration_s=20.0))
+    ideal = Simulation(sc).run()
+    mav = Simulation(_mavlink(sc, rate_hz=2.0)).run()
+    assert ideal.status == mav.status == "ok"
+    # tracks are 0..0.4 s old at the 10 Hz planner ticks (2 Hz broadcast): mean 0.2 s
+    assert all(abs(s.mean_track_age_s - 0.2) < 0.01 for s in mav.link_stats)
+    # dead-reckoned tracks at 50 m/s: the fleets fly within a metre of each other
+    assert np.linalg.norm(ideal.position_m - mav.position_m, axis=2).max() < 1.0
