@@ -24,6 +24,9 @@ from atm_dnf.batch import Study, load_study, run_batch
 from atm_dnf.batch.worker import RECORD
 from atm_dnf.paths import scenarios_dir
 
+# one xdist worker for the whole module (with --dist loadgroup): the local batch is shared
+pytestmark = pytest.mark.xdist_group("batch_runs")
+
 REPO = Path(__file__).resolve().parents[1]
 STUDY = scenarios_dir() / "studies" / "ci_conflicts.toml"
 WALL_COLUMNS = ["wall_time_s"]  # the only columns allowed to differ between two batches
