@@ -37,7 +37,7 @@ from autopilot.types import (
 )
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class AutopilotDiagnostics:
     """What the autopilot aimed at in its last update (for tracking analyses).
 

@@ -24,7 +24,7 @@ def wrap_pi(angle_rad: float) -> float:
     return a - math.pi
 
 
-@dataclass
+@dataclass(slots=True)
 class PID:
     """A PID on a scalar error with conditional-integration anti-windup.
 
@@ -91,7 +91,7 @@ class PID:
         return out
 
 
-@dataclass
+@dataclass(slots=True)
 class RateLimiter:
     """Move an output toward its input at no more than ``max_rate`` per second.
 

@@ -19,7 +19,7 @@ from autopilot.pid import clip, wrap_pi
 from autopilot.types import AirframeState, AutopilotLimits, Targets
 
 
-@dataclass
+@dataclass(slots=True)
 class ReferenceState:
     """Integrated references (one aircraft).
 

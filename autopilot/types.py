@@ -5,6 +5,11 @@ right wing down, pitch and flight-path angle positive nose/velocity up,
 course clockwise from north). Surface commands are JSBSim-normalised
 (``[-1, 1]``; +elevator = nose down, +aileron = roll right, +rudder = nose
 left) and throttle is ``[0, 1]``.
+
+The per-tick records (:class:`AirframeState`, :class:`Targets`,
+:class:`SurfaceCommands`) are slotted, non-frozen dataclasses because one of
+each is built for every aircraft at every autopilot tick (a frozen 13-field
+dataclass costs about five times as much to construct); treat them as values.
 """
 
 from __future__ import annotations
@@ -155,7 +160,7 @@ class TrimPoint:
     rudder: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class AirframeState:
     """What the autopilot measures (one aircraft, one instant).
 
@@ -190,7 +195,7 @@ class AirframeState:
     beta_rad: float
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Targets:
     """What the planner asks for: the paper's (u, omega2, omega3).
 
@@ -209,7 +214,7 @@ class Targets:
     course_rate_radps: float
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SurfaceCommands:
     """Normalised actuator commands (increments already added to the trim).
 

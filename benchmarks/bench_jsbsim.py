@@ -44,7 +44,7 @@ from atm_dnf.simulation import Simulation, initial_fleet_state
 
 
 def ring_scenario(
-    n: int, duration_s: float, autopilot_hz: int = 30, planner_hz: int = 10
+    n: int, duration_s: float, autopilot_hz: int = 30, planner_hz: int = 10, physics_hz: int = 120
 ) -> Scenario:
     """N c172p on a 4 km ring, each flying to the opposite side, slightly staggered in height."""
     agents = []
@@ -60,7 +60,7 @@ def ring_scenario(
         model="jsbsim",
         speed_policy="flyable",
         duration_s=duration_s,
-        physics_hz=120,
+        physics_hz=physics_hz,
         planner_hz=planner_hz,
         log_hz=10,
         autopilot_hz=autopilot_hz,
@@ -128,54 +128,54 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16])
     parser.add_argument("--duration-s", type=float, default=None)
     parser.add_argument("--repeats", type=int, default=None)
+    parser.add_argument(
+        "--physics-hz",
+        type=int,
+        nargs="+",
+        default=[120, 10],
+        help="simulation tick rates to measure (JSBSim integrates at 120 Hz inside either way)",
+    )
     args = parser.parse_args(argv)
     duration = args.duration_s or (20.0 if args.quick else 60.0)
     repeats = args.repeats or (1 if args.quick else 3)
     rows = []
-    for n in args.sizes:
-        scenario = ring_scenario(n, duration)
-        bare, coupled, planner, model = [], [], [], []
-        status = "ok"
-        for _ in range(repeats):
-            bare.append(bare_run(scenario))
-            wall, p, m, status = coupled_run(scenario)
-            coupled.append(wall)
-            planner.append(p)
-            model.append(m)
-        b, c = statistics.median(bare), statistics.median(coupled)
-        rows.append(
-            (
-                n,
-                duration,
-                b,
-                c,
-                c / b,
-                duration / b,
-                duration / c,
-                statistics.median(planner),
-                statistics.median(model),
-                status,
+    for physics_hz in args.physics_hz:
+        for n in args.sizes:
+            scenario = ring_scenario(n, duration, physics_hz=physics_hz)
+            bare, coupled, planner, model = [], [], [], []
+            status = "ok"
+            for _ in range(repeats):
+                bare.append(bare_run(scenario))
+                wall, p, m, status = coupled_run(scenario)
+                coupled.append(wall)
+                planner.append(p)
+                model.append(m)
+            b, c = statistics.median(bare), statistics.median(coupled)
+            rows.append(
+                (physics_hz, n, b, c, statistics.median(planner), statistics.median(model), status)
             )
-        )
-        print(
-            f"N={n}: bare {b:.2f} s, coupled {c:.2f} s ({c / b:.2f}x)", file=sys.stderr, flush=True
-        )
+            print(
+                f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s, coupled {c:.2f} s ({c / b:.2f}x)",
+                file=sys.stderr,
+                flush=True,
+            )
     print(
         f"\nc172p ring, JSBSim 120 Hz, autopilot 30 Hz, planner 10 Hz, "
         f"{duration:g} s simulated, median of {repeats}\n"
     )
     header = [
-        "aircraft", "bare JSBSim [s]", "coupled run [s]", "coupled / bare",
-        "real time x (bare)", "real time x (coupled)", "planner [s]", "flight model [s]",
-        "rest of loop [s]",
+        "simulation tick [Hz]", "aircraft", "bare JSBSim [s]", "coupled run [s]",
+        "coupled / bare", "real time x (bare)", "real time x (coupled)", "planner [s]",
+        "flight model [s]", "rest of loop [s]",
     ]  # fmt: skip
     print("| " + " | ".join(header) + " |")
     print("|" + "---:|" * len(header))
-    for n, _d, b, c, ratio, rtf_b, rtf_c, p, m, status in rows:
+    for physics_hz, n, b, c, p, m, status in rows:
         flag = "" if status == "ok" else f" ({status})"
         cells = [
-            f"{n}", f"{b:.2f}", f"{c:.2f}{flag}", f"{ratio:.2f}", f"{rtf_b:.0f}", f"{rtf_c:.0f}",
-            f"{p:.2f}", f"{m:.2f}", f"{c - p - m:.2f}",
+            f"{physics_hz}", f"{n}", f"{b:.2f}", f"{c:.2f}{flag}", f"{c / b:.2f}",
+            f"{duration / b:.0f}", f"{duration / c:.0f}", f"{p:.2f}", f"{m:.2f}",
+            f"{c - p - m:.2f}",
         ]  # fmt: skip
         print("| " + " | ".join(cells) + " |")
     return 0
