@@ -98,9 +98,11 @@ def test_cli_exits_3_when_an_aircraft_process_is_killed(tmp_path: Path):
             if "spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
         ]
     assert len(workers) == 4, "the aircraft processes did not appear"
-    time.sleep(3.0)  # well into the run (it takes longer than this)
+    time.sleep(3.0)  # starting up or well into the run (which takes longer than this)
     os.kill(workers[1], signal.SIGKILL)
+    killed_at = time.monotonic()
     assert cli.wait(timeout=120) == 3
+    assert time.monotonic() - killed_at < 30.0  # reported, not hung on
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "failed" and "died" in manifest["reason"]
 
@@ -111,3 +113,18 @@ def _children(pid: int) -> list[int]:
     except OSError:
         return []
     return [int(x) for x in text.split()]
+
+
+def test_udp_refuses_intruders_and_in_process_simulation():
+    from atm_dnf.errors import InputError
+    from atm_dnf.scenario.model import IntruderSpec
+    from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
+
+    sc = _seed_udp()
+    bad = replace(
+        sc, surveillance=replace(sc.surveillance, intruders=(IntruderSpec(kind="ghost"),))
+    )
+    with pytest.raises(InputError, match=r"surveillance\.intruders"):
+        run_udp(bad)
+    with pytest.raises(InputError, match=r"surveillance\.transport"):
+        MavlinkSurveillance.from_scenario(sc)

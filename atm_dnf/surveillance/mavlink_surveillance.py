@@ -179,8 +179,25 @@ class MavlinkSurveillance(Surveillance):
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, **kwargs: Any) -> MavlinkSurveillance:
-        """Build from a validated scenario (keyword arguments as for the constructor)."""
+        """Build from a validated scenario (keyword arguments as for the constructor).
+
+        Raises
+        ------
+        InputError
+            For MAVLink-specific problems, and for ``transport = "udp"``: that
+            runs one process per aircraft (:func:`atm_dnf.transport.coordinator.run_udp`,
+            which ``atm-dnf run`` calls), never inside one Simulation.
+        """
         problems = _check_scenario(scenario)
+        if scenario.surveillance.transport != "memory":
+            problems.append(
+                problem(
+                    scenario.source or "<scenario>",
+                    "surveillance.transport",
+                    '"memory" for an in-process Simulation ("udp" runs through atm-dnf run)',
+                    scenario.surveillance.transport,
+                )
+            )
         if problems:
             raise InputError(problems)
         w = scenario.world

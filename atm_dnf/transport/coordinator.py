@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from atm_dnf.errors import InputError, problem
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.simulation import RunEvent, RunResult
 from atm_dnf.state import FleetState
@@ -114,6 +115,24 @@ def run_udp(
         Called at every clock step with the tick and ``{agent id: pid}``
         (monitoring; the tests use it to kill a process mid-run).
     """
+    src = scenario.source or "<scenario>"
+    surv = scenario.surveillance
+    problems = []
+    if surv.kind != "mavlink":
+        problems.append(
+            problem(src, "surveillance.kind", '"mavlink" with transport = "udp"', surv.kind)
+        )
+    if surv.intruders:
+        problems.append(
+            problem(
+                src,
+                "surveillance.intruders",
+                'none with transport = "udp" (use "memory")',
+                len(surv.intruders),
+            )
+        )
+    if problems:
+        raise InputError(problems)
     started = time.perf_counter()
     n = scenario.n_agents
     ids = [a.id for a in scenario.agents]
@@ -167,6 +186,7 @@ class _Clock:
         self.payloads: dict[int, dict[str, Any]] = {}
         self.live: set[int] = set(range(self.n))
         self.waiting: dict[int, int] = {}
+        self.started: set[int] = set()  # processes that were given the peer table
         self.failure: str | None = None
         self.events: list[RunEvent] = []
         self.last_tick = 0
@@ -217,6 +237,7 @@ class _Clock:
         if self.failure is None:
             for c in self.conns:
                 c.send(("peers", ports))
+            self.started = set(range(self.n))
 
     def _recv(self, i: int) -> tuple[Any, ...] | None:
         """Next message of process i, or None (and a failure) if it died."""
@@ -265,6 +286,9 @@ class _Clock:
 
     def _gather(self, timeout_s: float) -> bool:
         """Read one message from every live process not yet waiting; False on timeout."""
+        for i in list(self.waiting):
+            if not self.procs[i].is_alive():
+                self._recv(i)
         need = [i for i in self.live if i not in self.waiting]
         if not need:
             return True
@@ -296,14 +320,23 @@ class _Clock:
             self.last_tick = ticks.pop()
             if self.on_sync is not None:
                 self.on_sync(self.last_tick, dict(self.pids))
-            for i in sorted(self.live):
-                self.conns[i].send(("go", self.sent_to[:, i].tolist()))
             self.waiting.clear()
+            for i in sorted(self.live):
+                try:
+                    self.conns[i].send(("go", self.sent_to[:, i].tolist()))
+                except OSError:  # died since its last report: found by the next gather
+                    self.waiting[i] = self.last_tick
 
     def shutdown(self) -> None:
         """After a failure: abort every live process, collect what it logged, then clean up."""
         deadline = time.monotonic() + self.timeout_s
         reason = f"aborted by the coordinator: {self.failure}"
+        for i in sorted(self.live - self.started):  # still starting: told to stop, nothing logged
+            try:
+                self.conns[i].send(("abort", reason))
+            except OSError:
+                pass
+            self.live.discard(i)
         while self.live and time.monotonic() < deadline:
             for i in list(self.waiting):
                 try:
