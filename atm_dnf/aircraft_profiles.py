@@ -411,8 +411,7 @@ def parse_profile(data: Mapping[str, Any], source: Path) -> AircraftProfile:
         if float(capture_radius) < turn_radius:  # type: ignore[arg-type]
             out.add(
                 "capture.radius_m",
-                f"at least the turn radius {turn_radius:.0f} m "
-                "(max_speed_mps / max_turn_rate)",
+                f"at least the turn radius {turn_radius:.0f} m (max_speed_mps / max_turn_rate)",
                 capture_radius,
             )
     if out.lines:
