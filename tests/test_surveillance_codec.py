@@ -158,3 +158,19 @@ def test_backwards_flight_keeps_velocity_and_body_angles():
     assert valid[0, 1]
     assert spd[0, 1] == pytest.approx(speed, abs=0.01)
     assert orient[0, 1] == pytest.approx([0.1, el, az], abs=0.01)
+
+
+@pytest.mark.parametrize("scale_m", [1.0, 3_000.0, 50_000.0, 300_000.0])
+def test_encoder_inverse_geodesy_matches_the_frame(scale_m):
+    """The encoder's fast inverse agrees with LocalFrame.ned_to_geodetic (same forward map)."""
+    from atm_dnf.surveillance.codec import INVERSE_TOL_M, ned_to_geodetic
+
+    rng = np.random.default_rng(3)
+    ned = rng.normal(0.0, 1.0, (N, 3)) * np.array([scale_m, scale_m, min(scale_m, 3000.0)])
+    lat, lon, h = ned_to_geodetic(FRAME, ned)
+    assert np.abs(FRAME.geodetic_to_ned(lat, lon, h) - ned).max() <= INVERSE_TOL_M
+    ref = FRAME.ned_to_geodetic(ned)
+    metres_per_deg = 111_000.0
+    assert np.abs(lat - ref[0]).max() * metres_per_deg <= 2 * INVERSE_TOL_M
+    assert np.abs(lon - ref[1]).max() * metres_per_deg <= 2 * INVERSE_TOL_M
+    assert np.array_equal(h, ref[2])

@@ -91,6 +91,49 @@ def position_quantisation_bound_m(lat0_deg: float) -> FloatArray:
     )
 
 
+INVERSE_TOL_M = 1e-6  # [m] residual of the inverse: far below the 5.5 mm half-LSB
+INVERSE_MAX_STEPS = 8
+
+
+def ned_to_geodetic(
+    frame: LocalFrame, ned_m: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Inverse of ``frame.geodetic_to_ned`` (the decoder's map) to ``INVERSE_TOL_M``.
+
+    Fixed-point steps on the forward map with the local meridian and
+    prime-vertical radii as the Jacobian; the step contracts by about
+    distance / earth radius, so 3 forward evaluations suffice within 10 km
+    (``LocalFrame.ned_to_geodetic`` solves the same problem to 1e-9 m, which
+    often takes its 10 iterations: the cost of every broadcast). Falls back
+    to ``frame.ned_to_geodetic`` if the steps have not converged.
+
+    Parameters
+    ----------
+    ned_m : ndarray, shape (M, 3)
+        NED positions [m].
+
+    Returns
+    -------
+    lat_deg, lon_deg, h_m : ndarray, shape (M,)
+    """
+    ned = np.asarray(ned_m, dtype=float)
+    h = frame.h0_m - ned[:, 2]
+    lat = np.full(len(ned), frame.lat0_deg)
+    lon = np.full(len(ned), frame.lon0_deg)
+    res = ned[:, :2].copy()
+    for _ in range(INVERSE_MAX_STEPS):
+        s = np.sin(np.radians(lat))
+        w = np.sqrt(1.0 - WGS84_E2 * s * s)
+        meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3  # [m / rad]
+        prime_cos = WGS84_A_M / w * np.cos(np.radians(lat))  # [m / rad of longitude]
+        lat = lat + np.degrees(res[:, 0] / meridian)
+        lon = lon + np.degrees(res[:, 1] / prime_cos)
+        res = ned[:, :2] - frame.geodetic_to_ned(lat, lon, h)[:, :2]
+        if np.all(np.abs(res) < INVERSE_TOL_M):
+            return lat, lon, h
+    return frame.ned_to_geodetic(ned)
+
+
 @dataclass(frozen=True)
 class Identity:
     """Who transmits: MAVLink system id, ICAO address, callsign."""
@@ -196,7 +239,7 @@ class Broadcaster:
         m = len(index)
         if m == 0:
             return []
-        lat, lon, alt = self.frame.ned_to_geodetic(np.asarray(position_m, dtype=float))
+        lat, lon, alt = ned_to_geodetic(self.frame, np.asarray(position_m, dtype=float))
         lat_q = fields.lat_to_dege7(lat)
         lon_q = fields.lon_to_dege7(lon)
         alt_q = fields.m_to_mm(alt)

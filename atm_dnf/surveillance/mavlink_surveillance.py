@@ -53,6 +53,7 @@ from atm_dnf.surveillance.codec import (
     Datagram,
     Identity,
     Report,
+    StateUpdate,
     interpret,
     merge_reports,
     position_quantisation_bound_m,
@@ -240,6 +241,8 @@ class MavlinkSurveillance(Surveillance):
         self._queue: list[tuple[float, int, tuple[int, ...], _Transmission]] = []
         self._seq = itertools.count()
         self._stats = [LinkStatistics() for _ in range(n)]
+        self._delivered = np.zeros(n, dtype=np.int64)  # packets stored by the batched path
+        self._dropped = np.zeros(n, dtype=np.int64)  # packets lost on the way to each receiver
         self._age_sum_s = np.zeros(n)  # [s] sum of valid track ages at the planner ticks
         self._age_samples = np.zeros(n, dtype=np.int64)
         self._events: list[SurveillanceEvent] = []
@@ -314,7 +317,6 @@ class MavlinkSurveillance(Surveillance):
         ]
 
     def _broadcast(self, t_s: float, truth: FleetState) -> None:
-        n = self.n_agents
         pos_err, vel_err = self.channel.sender_noise()
         sending = truth.active.copy()
         fate = self.channel.fate(truth.position_m, sending, truth.active)
@@ -333,6 +335,14 @@ class MavlinkSurveillance(Surveillance):
             if self.decode_per_receiver
             else self._decode_once(datagrams, None)
         )
+        code = fate.code
+        lost = (code == LOST) | (code == OUT_OF_RANGE) | (code == BLOCKED)  # (N, N)
+        n_packets = np.zeros(len(code), dtype=np.int64)
+        n_packets[senders] = [tx.n_packets for tx in transmissions]
+        self._dropped += n_packets @ lost
+        delivered = (code == DELIVERED).tolist()
+        delay_rows = fate.delay_s.tolist()
+        no_jitter = self.settings.jitter_s == 0.0
         for j, tx in zip(senders.tolist(), transmissions, strict=True):
             self._record(t_s, tx.datagram)
             self._stats[j].sent += tx.n_packets
@@ -343,16 +353,18 @@ class MavlinkSurveillance(Surveillance):
                     self._event(
                         t_s, j, "field_saturated", "a field of its broadcast hit its range limit"
                     )
-            groups: dict[float, list[int]] = {}
-            for i in range(n):
-                code = int(fate.code[j, i])
-                if code in (LOST, OUT_OF_RANGE, BLOCKED):
-                    self._stats[i].dropped += tx.n_packets
-                elif code == DELIVERED:
-                    groups.setdefault(float(fate.delay_s[j, i]), []).append(i)
+            to = [i for i, ok in enumerate(delivered[j]) if ok]
+            if not to:
+                continue
             # copies arriving together travel as one queue entry (same order per receiver)
-            for delay, receivers in groups.items():
-                self._push(t_s + delay, tuple(receivers), tx)
+            if no_jitter:
+                self._push(t_s + delay_rows[j][to[0]], tuple(to), tx)
+                continue
+            groups: dict[float, list[int]] = {}
+            for i in to:
+                groups.setdefault(delay_rows[j][i], []).append(i)
+            for delay in sorted(groups):
+                self._push(t_s + delay, tuple(groups[delay]), tx)
 
     def _transmit_intruder(self, k: int, intruder: Intruder, t_s: float, truth: FleetState) -> None:
         datagram = intruder.transmit(t_s, truth)
@@ -373,17 +385,43 @@ class MavlinkSurveillance(Surveillance):
     # --- receive ----------------------------------------------------------------------
 
     def _deliver_until(self, t_s: float) -> None:
+        """Deliver every queued copy due by ``t_s``, in (arrival, send order) order.
+
+        Ordinary fleet datagrams are collected and stored with one vectorised
+        call (each sender at most once per call, so order does not matter
+        there); everything else is handled copy by copy, after a flush.
+        """
         q = self._queue
+        batch: list[tuple[np.ndarray, int, StateUpdate]] = []
+        senders: set[int] = set()
         while q and q[0][0] <= t_s + ARRIVAL_EPS_S:
             _, _, receivers, tx = heapq.heappop(q)
             listening = [r for r in receivers if self._listening[r]]
             if not listening:
                 continue
-            if self.decode_per_receiver or tx.intruder is not None or len(listening) == 1:
+            k = self.store.fleet_slot(tx.datagram.system_id)
+            if k is None or k in senders:
+                self._flush(batch, senders)
+            if (
+                self.decode_per_receiver
+                or tx.intruder is not None
+                or len(listening) == 1
+                or k is None
+            ):
                 for r in listening:
                     self._receive(r, tx, t_s)
-            else:
-                self._receive_group(listening, tx, t_s)
+                continue
+            for rr, slot, update in self._plan_group(listening, tx, t_s):
+                if slot in senders:
+                    self._flush(batch, senders)
+                batch.append((rr, slot, update))
+                senders.add(slot)
+        self._flush(batch, senders)
+
+    def _flush(self, batch: list[tuple[np.ndarray, int, StateUpdate]], senders: set[int]) -> None:
+        self.store.apply_fleet_batch(batch)
+        batch.clear()
+        senders.clear()
 
     def _receive(self, r: int, tx: _Transmission, t_s: float) -> None:
         """Receiver ``r`` processes its copy of ``tx`` at time ``t_s``."""
@@ -435,14 +473,17 @@ class MavlinkSurveillance(Surveillance):
                     )
             self._counters.spoofed_rejected += len(rejections)
 
-    def _receive_group(self, receivers: list[int], tx: _Transmission, t_s: float) -> None:
-        """Fast path of :meth:`_receive` for a fleet datagram reaching several receivers at
-        once: merge once, store with one vectorised assignment per update. Receivers whose
-        replay rule rejects a packet, and anything unusual, take the per-receiver path."""
+    def _plan_group(
+        self, receivers: list[int], tx: _Transmission, t_s: float
+    ) -> list[tuple[np.ndarray, int, StateUpdate]]:
+        """Fast path of :meth:`_receive` for a fleet datagram reaching several receivers:
+        merge once and return (receivers, slot, update) for a vectorised store. Receivers
+        whose replay rule rejects a packet, and anything unusual, are handled here one by
+        one (and are not in the returned plan)."""
         if tx.rejections:
             for r in receivers:
                 self._receive(r, tx, t_s)
-            return
+            return []
         fast: list[int] = []
         for r in receivers:
             guard = self._guards[r] if self.key is not None else None
@@ -453,7 +494,7 @@ class MavlinkSurveillance(Surveillance):
                     continue
             fast.append(r)
         if not fast:
-            return
+            return []
         updates = merge_reports(tx.reports, t_s)
         plain = all(
             (k := self.store.fleet_slot(u.system_id)) is not None
@@ -464,15 +505,15 @@ class MavlinkSurveillance(Surveillance):
         if not plain:
             for r in fast:
                 self._receive_filtered(r, tx.reports, [], tx, t_s)
-            return
+            return []
         rr = np.asarray(fast, dtype=np.int64)
+        self._delivered[rr] += len(tx.reports)
+        plan = []
         for u in updates:
             k = self.store.fleet_slot(u.system_id)
             assert k is not None
-            self.store.apply_fleet(rr, k, u)
-        n_reports = len(tx.reports)
-        for r in fast:
-            self._stats[r].delivered += n_reports
+            plan.append((rr, k, u))
+        return plan
 
     def inject(self, receiver: int, data: bytes, t_s: float) -> None:
         """Hand raw bytes to ``receiver`` now, as if they had just arrived over the air
@@ -525,8 +566,8 @@ class MavlinkSurveillance(Surveillance):
         return [
             LinkStatistics(
                 sent=s.sent,
-                delivered=s.delivered,
-                dropped=s.dropped,
+                delivered=s.delivered + int(self._delivered[i]),
+                dropped=s.dropped + int(self._dropped[i]),
                 rejected=s.rejected,
                 track_age_sum_s=float(self._age_sum_s[i]),
                 track_age_samples=int(self._age_samples[i]),

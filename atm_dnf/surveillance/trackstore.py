@@ -156,6 +156,58 @@ class TrackStore:
                 self.t_attitude_s[rr, k] = update.t_attitude_s
                 self.attitude_rad[rr, k] = update.attitude_rad
 
+    def apply_fleet_batch(self, entries: Sequence[tuple[np.ndarray, int, StateUpdate]]) -> None:
+        """:meth:`apply_fleet` of many (receivers, slot, update) at once.
+
+        Every (receiver, slot) pair must occur at most once in ``entries``
+        (one broadcast instant: each sender once), so the order is irrelevant.
+        """
+        if not entries:
+            return
+        sizes = [len(rr) for rr, _, _ in entries]
+        r = np.concatenate([rr for rr, _, _ in entries]).astype(np.int64)
+        k = np.repeat(np.array([e[1] for e in entries], dtype=np.int64), sizes)
+        ups = [e[2] for e in entries]
+        nan3 = np.full(3, np.nan)
+        has_p = np.repeat(
+            [u.position_m is not None and u.t_position_s is not None for u in ups], sizes
+        )
+        t_p = np.repeat(
+            [u.t_position_s if u.t_position_s is not None else -np.inf for u in ups], sizes
+        )
+        pos = np.repeat(
+            [u.position_m if u.position_m is not None else nan3 for u in ups], sizes, axis=0
+        )
+        vel = np.repeat(
+            [u.velocity_mps if u.velocity_mps is not None else np.zeros(3) for u in ups],
+            sizes,
+            axis=0,
+        )
+        has_a = np.repeat(
+            [u.attitude_rad is not None and u.t_attitude_s is not None for u in ups], sizes
+        )
+        t_a = np.repeat(
+            [u.t_attitude_s if u.t_attitude_s is not None else -np.inf for u in ups], sizes
+        )
+        att = np.repeat(
+            [u.attitude_rad if u.attitude_rad is not None else nan3 for u in ups], sizes, axis=0
+        )
+        newer = has_p & (t_p >= self.t_position_s[r, k])
+        if newer.any():
+            self.version += 1
+            rr, kk = r[newer], k[newer]
+            self.has_position[rr, kk] = True
+            self.t_position_s[rr, kk] = t_p[newer]
+            self.position_m[rr, kk] = pos[newer]
+            self.velocity_mps[rr, kk] = vel[newer]
+        newer = has_a & (t_a >= self.t_attitude_s[r, k])
+        if newer.any():
+            self.version += 1
+            rr, kk = r[newer], k[newer]
+            self.has_attitude[rr, kk] = True
+            self.t_attitude_s[rr, kk] = t_a[newer]
+            self.attitude_rad[rr, kk] = att[newer]
+
     def fleet_slot(self, system_id: int) -> int | None:
         """Slot of a fleet system id (None if not in the fleet)."""
         return self._slot_of.get(system_id)
