@@ -5,8 +5,8 @@ Runs the first ``--encounters`` encounters of ``scenarios/studies/pairwise_rando
 runner (spawned worker processes, run folders, per-run metrics), once with 1
 worker and once with 2, each into a fresh folder. Reports
 
-* runs per CPU-minute (CPU time of the worker processes, from getrusage), overall
-  and per resolver (from the workers' per-run wall times, which are CPU-bound);
+* runs per CPU-minute (CPU time of the worker processes, from getrusage), and the
+  mean worker wall time per run of each resolver (CPU-bound on a quiet machine);
 * wall time with 1 and 2 workers and the speed-up.
 
 Run: ``.venv/bin/python benchmarks/bench_batch.py [--encounters 20]``. The
@@ -81,9 +81,7 @@ def main() -> None:
                 by.setdefault(str(r["labels"]["planner.resolver"]), []).append(r["wall_time_s"])
             for resolver, times in sorted(by.items()):
                 mean = sum(times) / len(times)
-                print(
-                    f"  {resolver:4s}: {mean:.3f} s per run, {60.0 / mean:.0f} runs per CPU-minute"
-                )
+                print(f"  {resolver:4s}: {mean:.3f} s worker wall time per run (1 worker)")
     print(f"speed-up 1 -> 2 workers: {results[1] / results[2]:.2f}x")
 
 
