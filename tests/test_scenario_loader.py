@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import typing
 from pathlib import Path
 
@@ -162,7 +163,8 @@ def test_shipped_scenario_loads_and_round_trips(path: Path, tmp_path: Path) -> N
     assert scenario.n_agents >= 1
     copy = load_scenario(save_scenario(scenario, tmp_path / "copy.toml"))
     assert copy == scenario
-    assert "_rad" not in scenario_to_toml(scenario)  # angles from degrees go back to degrees
+    # angles from degrees go back to degrees (no `*_rad = ...` key is written)
+    assert re.search(r"^\w+_rad\s*=", scenario_to_toml(scenario), flags=re.MULTILINE) is None
 
 
 def test_shipped_scenarios_exist() -> None:
