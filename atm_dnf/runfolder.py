@@ -156,6 +156,12 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _surveillance_details(result: RunResult) -> Any:
+    """What the surveillance object reports of itself (kind, intruders, quantisation...)."""
+    describe = getattr(result.surveillance, "describe", None)
+    return _jsonable(describe()) if callable(describe) else None
+
+
 def manifest(result: RunResult) -> dict[str, Any]:
     """``manifest.json`` contents."""
     sc = result.scenario
@@ -172,6 +178,7 @@ def manifest(result: RunResult) -> dict[str, Any]:
         "wall_time_s": result.wall_time_s,
         "simulated_time_s": float(result.t_s[-1]) if len(result.t_s) else 0.0,
         "guard_activations": int(np.sum(result.guard_activations)),
+        "surveillance_details": _surveillance_details(result),
         "versions": package_versions(),
         "scenario": _jsonable(sc),
     }
