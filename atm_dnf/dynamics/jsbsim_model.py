@@ -196,6 +196,8 @@ class JSBSimModel(FlightModel):
         self._held_clipped = Commands.zeros(self.n_agents)
         self._held_saturated = np.zeros(self.n_agents, dtype=bool)
         self._targets: list[Targets] = []
+        self._dt_checked = math.nan  # the last step length found to be whole JSBSim periods
+        self._saturation_stale = True  # last_saturated needs recomputing
         self._tracking_commands: Commands | None = None
 
     @classmethod
@@ -330,6 +332,7 @@ class JSBSimModel(FlightModel):
         self._check_failures()
         state = self._fleet_state(initial.active)
         self._held = None
+        self._saturation_stale = True
         self._tracking_commands = Commands(state.speed_mps.copy(), np.zeros((self.n_agents, 3)))
         return state
 
@@ -350,14 +353,17 @@ class JSBSimModel(FlightModel):
         accelerate at its limit. ``last_saturated`` is True where any envelope
         limit shaped the command flown during this step.
         """
-        self.state  # noqa: B018 (raises before the reset)
+        if self._state is None:
+            raise RuntimeError("FlightModel.reset() must be called before use")
         if commands is not self._held:
             self._hold(commands)
-        n_sub = round(dt_s * JSBSIM_HZ) if math.isfinite(dt_s) else 0
-        if n_sub < 1 or abs(n_sub - dt_s * JSBSIM_HZ) > 1e-6:
-            raise ValueError(
-                f"dt_s: expected a whole number of JSBSim periods (1/{JSBSIM_HZ} s), got {dt_s}"
-            )
+        if dt_s != self._dt_checked:
+            n_sub = round(dt_s * JSBSIM_HZ) if math.isfinite(dt_s) else 0
+            if n_sub < 1 or abs(n_sub - dt_s * JSBSIM_HZ) > 1e-6:
+                raise ValueError(
+                    f"dt_s: expected a whole number of JSBSim periods (1/{JSBSIM_HZ} s), got {dt_s}"
+                )
+            self._dt_checked = dt_s
         state = self._advance(self._held_clipped, dt_s)
         self._state = state
         return state
@@ -390,6 +396,7 @@ class JSBSimModel(FlightModel):
         else:
             self._held_saturated = np.zeros(n, dtype=bool)
         self._held = commands
+        self._saturation_stale = True
         self._held_clipped = Commands(u, w)
         u_l, el_l, az_l = u.tolist(), w[:, ELEVATION].tolist(), w[:, AZIMUTH].tolist()
         self._targets = [Targets(u_l[i], el_l[i], az_l[i]) for i in range(n)]
@@ -410,6 +417,7 @@ class JSBSimModel(FlightModel):
                 for i, (ac, ap) in enumerate(zip(aircraft, autopilots, strict=True)):
                     out = ap.update(targets[i], self._airframe(i), self._ap_dt)
                     ac.write(out.elevator, out.aileron, out.rudder, out.throttle)
+                self._saturation_stale = True
             for ac in aircraft:
                 ac.run()
             self._tick += 1
@@ -419,8 +427,10 @@ class JSBSimModel(FlightModel):
         self._check_failures()
         self._tracking_commands = commands
         # The latest autopilot update governs every JSBSim step until the next one.
-        env_saturated = [ap.diagnostics.envelope_saturated for ap in autopilots]
-        self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
+        if self._saturation_stale:
+            env_saturated = [ap.diagnostics.envelope_saturated for ap in autopilots]
+            self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
+            self._saturation_stale = False
         return self._fleet_state(self.state.active)
 
     def _airframe(self, i: int) -> AirframeState:
