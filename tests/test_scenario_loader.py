@@ -171,7 +171,7 @@ def test_shipped_scenarios_exist() -> None:
     names = {p.stem for p in SHIPPED}
     assert {
         "seed_4agents",
-        "relations_4agents",
+        "relations_3agents",
         "headon_2agents",
         "crossing_90deg",
         "ring_6agents",
