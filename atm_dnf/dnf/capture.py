@@ -5,7 +5,7 @@ its azimuth within ``heading_tol_rad`` of the goal azimuth. After capture it
 either leaves the encounter (``after_capture = "leave"``: it is no longer
 broadcast or planned for) or flies on as traffic holding the goal course at
 cruise speed (``"continue"``). The default radius is the larger of twice the
-protected radius and the minimum turn radius at cruise speed, because a
+protected radius and the turn radius at maximum speed, because a
 region smaller than the turn radius can be circled forever without entry.
 """
 
@@ -58,7 +58,8 @@ class CaptureRule:
         if scenario.planner.capture_radius_m is not None:
             radius = np.full(scenario.n_agents, scenario.planner.capture_radius_m)
         else:
-            turn_radius = envelope.cruise_speed_mps / envelope.max_turn_rate_radps
+            # the flyable planner often flies at maximum speed: its turn radius is the largest
+            turn_radius = envelope.max_speed_mps / envelope.max_turn_rate_radps
             radius = np.maximum(2.0 * radii, turn_radius)
         return CaptureRule(
             radius_m=radius,
