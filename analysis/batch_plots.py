@@ -17,9 +17,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 RESOLVER = "planner.resolver"
 LATENCY = "surveillance.latency_s"
@@ -49,7 +50,9 @@ def plot_los_vs_latency(df: pd.DataFrame, path: Path) -> Path | None:
         return None
     ok = df[df["status"] == "ok"].copy()
     ok["series"] = _series_key(ok)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for name, g in ok.groupby("series", sort=True):
         xs, ys, lo, hi = [], [], [], []
         for latency, h in g.groupby(LATENCY, sort=True):
@@ -70,7 +73,6 @@ def plot_los_vs_latency(df: pd.DataFrame, path: Path) -> Path | None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
@@ -84,7 +86,9 @@ def plot_min_separation(df: pd.DataFrame, path: Path) -> Path | None:
     ok["series"] = _series_key(ok)
     hi = float(np.nanpercentile(ok["min_separation_norm"], 99)) * 1.05
     bins = np.linspace(0.0, max(hi, 1.2), 40)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for name, g in ok.groupby("series", sort=True):
         ax.hist(g["min_separation_norm"], bins=bins.tolist(), histtype="step", linewidth=1.5,
                 label=f"{name} (n={len(g)})")  # fmt: skip
@@ -95,7 +99,6 @@ def plot_min_separation(df: pd.DataFrame, path: Path) -> Path | None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
@@ -106,14 +109,15 @@ def plot_model_deviation(df: pd.DataFrame, path: Path) -> Path | None:
     dev = df[np.isfinite(df["deviation_rms_m"])]
     kinds = sorted(dev["kind"].astype(str).unique())
     data = [dev.loc[dev["kind"].astype(str) == k, "deviation_rms_m"].to_numpy() for k in kinds]
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     ax.boxplot(data, tick_labels=kinds)
     ax.set_xlabel("encounter kind")
     ax.set_ylabel("RMS position deviation, 6-DOF vs kinematic [m]")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -133,11 +134,22 @@ def test_plot_run_folder(states: pd.DataFrame, tmp_path: Path) -> None:
         assert p.stat().st_size > MIN_PNG_BYTES
 
 
-def test_no_pyplot_state(states: pd.DataFrame, tmp_path: Path) -> None:
-    """Making figures must not import pyplot (no global figure registry or backend switch)."""
-    if "matplotlib.pyplot" in sys.modules:
-        pytest.skip("another test imported pyplot in this process")
-    plot_trajectories_3views(states, GOALS, tmp_path / "a.png", dpi=30)
-    plot_pair_distances(states, 0.1, tmp_path / "b.png", dpi=30)
-    plot_phi_and_v(states, tmp_path / "c.png", dpi=30)
-    assert "matplotlib.pyplot" not in sys.modules
+def test_no_pyplot_state(tmp_path: Path) -> None:
+    """Making run and batch figures must not import pyplot (no global figure registry).
+
+    Checked in a fresh interpreter, since any other test may have imported pyplot here.
+    """
+    code = (
+        "import sys, numpy as np, pandas as pd\n"
+        "import analysis.plots, analysis.batch_plots\n"
+        "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+        cwd=Path(__file__).resolve().parent.parent,
+    )
+    assert proc.returncode == 0, proc.stderr

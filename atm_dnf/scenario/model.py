@@ -38,7 +38,8 @@ class SimulationSettings:
     autopilot_hz: int = 30
     seed: int = 0
     after_capture: str = "leave"  # "leave" | "continue" (flyable policy)
-    arrival_radius_m: float | None = None  # None: 0.02 world radii (paper) / capture radius (flyable)
+    # None: 0.02 world radii (paper policy) or the capture radius (flyable policy)
+    arrival_radius_m: float | None = None
     arrival_angle_deg: float = 10.0  # elevation and azimuth tolerance of "arrived"
     stop_when_all_arrived: bool = False
 
