@@ -2,13 +2,14 @@
 #   make demo   - create .venv, install atm-dnf, fly the paper's Section V scenario
 #   make test   - create .venv, install atm-dnf with its dev tools, lint, type-check, test
 #   make bench  - the benchmarks whose figures are quoted in README.md
+#   make compare - the kinematic vs JSBSim comparison of the scaled Section V
 
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck pytest bench clean
+.PHONY: demo test lint typecheck pytest bench compare clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +34,12 @@ test: lint typecheck pytest
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_planner.py
+	$(BIN)/python benchmarks/bench_jsbsim.py
+	$(BIN)/python benchmarks/bench_mavlink.py
+	$(BIN)/python benchmarks/bench_batch.py
+
+compare: $(STAMP)
+	$(BIN)/atm-dnf compare scenarios/seed_4agents_c172p.toml --out runs/seed_compare --open-loop
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
