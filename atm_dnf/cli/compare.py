@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from atm_dnf.cli.arguments import non_negative_int
 from atm_dnf.errors import InputError
 
 
@@ -38,7 +39,9 @@ def add_parser(subparsers: Any) -> None:
         help="also replay the kinematic run's commands into JSBSim "
         "(tracking error without replanning)",
     )
-    parser.add_argument("--seed", type=int, metavar="N", help="override simulation.seed")
+    parser.add_argument(
+        "--seed", type=non_negative_int, metavar="N", help="override simulation.seed"
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.set_defaults(execute=execute)
 
@@ -48,8 +51,6 @@ def execute(args: argparse.Namespace) -> int:
     from atm_dnf.cli.run import load_with_overrides
     from atm_dnf.comparison import run_comparison
 
-    if args.seed is not None and args.seed < 0:
-        raise InputError([f"--seed: expected a non-negative integer, got {args.seed}"])
     scenario = load_with_overrides(args.scenario, model="jsbsim", seed=args.seed)
     out = args.out if args.out is not None else Path("runs") / f"{scenario.name}_compare"
     if out.exists() and not out.is_dir():

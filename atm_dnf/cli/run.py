@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from atm_dnf.cli.arguments import non_negative_int
 from atm_dnf.errors import InputError
 from atm_dnf.scenario.loader import parse_scenario, read_toml
 from atm_dnf.scenario.model import Scenario
@@ -34,20 +35,10 @@ def add_parser(subparsers: Any) -> None:
         "--out", type=Path, metavar="DIR", help="run folder (default runs/NAME[_MODEL])"
     )
     parser.add_argument(
-        "--seed", type=_non_negative_int, metavar="N", help="override simulation.seed"
+        "--seed", type=non_negative_int, metavar="N", help="override simulation.seed"
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.set_defaults(execute=execute)
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
 
 
 def load_with_overrides(
@@ -55,12 +46,9 @@ def load_with_overrides(
 ) -> Scenario:
     """Read a scenario file, apply CLI overrides to its table, and validate the result."""
     mapping = read_toml(path)
-    simulation = (
-        dict(mapping.get("simulation", {}))
-        if isinstance(mapping.get("simulation", {}), dict)
-        else mapping.get("simulation")
-    )
-    if isinstance(simulation, dict):
+    simulation = mapping.get("simulation", {})
+    if isinstance(simulation, dict):  # anything else is reported by the loader
+        simulation = dict(simulation)
         if model is not None:
             simulation["model"] = model
             if model == "jsbsim" and "speed_policy" not in simulation:

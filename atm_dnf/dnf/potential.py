@@ -136,6 +136,7 @@ def collision_value(b: FloatArray, valid: BoolArray, params: PotentialParams) ->
     raise ValueError(f"unknown collision_form {params.collision_form!r}")
 
 
+@np.errstate(under="ignore")  # underflow to 0 is harmless here; nothing else is ignored
 def evaluate_potential(
     q: FloatArray,
     r: FloatArray,
@@ -170,20 +171,6 @@ def evaluate_potential(
     -------
     PotentialValue
     """
-    with np.errstate(under="ignore"):
-        return _evaluate(q, r, q_goal, goal_dir, q_nbr, r_nbr, valid, params)
-
-
-def _evaluate(
-    q: FloatArray,
-    r: FloatArray,
-    q_goal: FloatArray,
-    goal_dir: FloatArray,
-    q_nbr: FloatArray,
-    r_nbr: FloatArray,
-    valid: BoolArray,
-    params: PotentialParams,
-) -> PotentialValue:
     k = params.k
     beta, diff = proximity(q, r, q_nbr, r_nbr)
     b, db_dbeta = sensing_transform(beta, r, r_nbr, params.sensing_radius)
