@@ -96,13 +96,21 @@ def sensing_transform(
     """
     if sensing_radius is None:
         return beta, np.ones_like(beta)
-    beta_s = sensing_radius**2 - (r[:, None] + r_nbr) ** 2
-    x = beta / beta_s
-    inside = x < 1.0
-    one_minus = np.where(inside, 1.0 - x, 0.0)
-    b = np.where(inside, 1.0 - one_minus**3, 1.0)
-    db = np.where(inside, 3.0 * one_minus**2 / beta_s, 0.0)
-    return b, db
+    return saturate(beta, sensing_radius**2 - (r[:, None] + r_nbr) ** 2)
+
+
+def saturate(beta: FloatArray, beta_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """b = 1 - (1 - beta/beta_s)^3 below the sensing edge, 1 beyond, and db/dbeta.
+
+    Parameters
+    ----------
+    beta : ndarray, shape (..., K)
+        Proximities beta_ij.
+    beta_s : ndarray, shape (..., K) (broadcast against ``beta``)
+        ``d_s^2 - (r_i + r_j)^2`` > 0.
+    """
+    one_minus = np.maximum(1.0 - beta / beta_s, 0.0)  # 0 at and beyond the edge
+    return 1.0 - one_minus**3, 3.0 * one_minus**2 / beta_s
 
 
 def product_form(b: FloatArray, valid: BoolArray) -> CollisionValue:
@@ -110,15 +118,14 @@ def product_form(b: FloatArray, valid: BoolArray) -> CollisionValue:
 
     Parameters
     ----------
-    b : ndarray, shape (M, K)
-        Proximities (after the sensing transform).
-    valid : ndarray of bool, shape (M, K)
+    b : ndarray, shape (..., K)
+        Proximities (after the sensing transform); any leading shape.
+    valid : ndarray of bool, shape (..., K) (broadcast against ``b``)
     """
-    contact = np.any(valid & (b <= 0.0), axis=1)
-    safe = np.where(valid & (b > 0.0), b, 1.0)
-    log_g = np.sum(np.log(safe), axis=1)
-    dlog = np.where(valid & (b > 0.0), 1.0 / safe, 0.0)
-    return CollisionValue(log_g, dlog, contact)
+    contact = np.any(valid & (b <= 0.0), axis=-1)
+    usable = valid & (b > 0.0)
+    safe = np.where(usable, b, 1.0)
+    return CollisionValue(np.log(safe).sum(axis=-1), usable / safe, contact)
 
 
 @dataclass(frozen=True)

@@ -30,11 +30,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atm_dnf.dnf.potential import PotentialParams, evaluate_potential
-from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector, wrap_angle
+from atm_dnf.dnf.potential import (
+    PotentialContext,
+    PotentialParams,
+    potential_context,
+    potential_terms,
+)
+from atm_dnf.state import BoolArray, FloatArray
 
 _FD_DISPLACEMENT = 1e-6  # [workspace radii] displacement of the d/dt phi_nh difference
 _P_FLOOR = 1e-12  # |P_i| below this is treated as this, sign kept
+_TWO_PI = 2.0 * np.pi
 
 
 @dataclass(frozen=True)
@@ -98,15 +104,23 @@ def sgn(x: FloatArray) -> FloatArray:
     return np.where(x >= 0.0, 1.0, -1.0)
 
 
+def wrap(angle_rad: FloatArray) -> FloatArray:
+    """:func:`atm_dnf.state.wrap_angle` for float arrays, without the conversion."""
+    return np.pi - np.mod(np.pi - angle_rad, _TWO_PI)
+
+
 def smoothstep_weight(rho: FloatArray, eps: float) -> FloatArray:
-    """Weight of phi_nh in (5): (3 rho^2 eps - 2 rho^3) / eps^3 for rho <= eps, else 1."""
-    t = np.clip(rho / eps, 0.0, 1.0)
+    """Weight of phi_nh in (5): (3 rho^2 eps - 2 rho^3) / eps^3 for rho <= eps, else 1.
+
+    ``rho`` >= 0 (a norm).
+    """
+    t = np.minimum(rho / eps, 1.0)
     return t * t * (3.0 - 2.0 * t)
 
 
 def blend_angle(phi_nh: FloatArray, phi_d: FloatArray, rho: FloatArray, eps: float) -> FloatArray:
     """Smoothed reference of (5), blended on the short arc between phi_d and phi_nh."""
-    return wrap_angle(phi_d + smoothstep_weight(rho, eps) * wrap_angle(phi_nh - phi_d))
+    return wrap(phi_d + smoothstep_weight(rho, eps) * wrap(phi_nh - phi_d))
 
 
 def reference_angles(
@@ -116,26 +130,44 @@ def reference_angles(
 
     Parameters
     ----------
-    grad : ndarray, shape (M, 3)
-        grad_i Phi_i.
+    grad : ndarray, shape (..., M, 3)
+        grad_i Phi_i (any leading axes before M).
     s : ndarray, shape (M,)
         sgn(p_i) (or -1 for forward-only flight).
     goal_angles : ndarray, shape (M, 2)
         Goal (elevation, azimuth) [rad].
+    eps : float
+        Smoothing radius of (5).
 
     Returns
     -------
-    ndarray, shape (M, 2)
+    ndarray, shape (..., M, 2)
         (phi^_nh2, phi^_nh3) [rad].
     """
-    gx, gy, gz = grad[:, 0], grad[:, 1], grad[:, 2]
-    rho3 = np.hypot(gx, gy)
-    rho2 = np.sqrt(rho3**2 + gz**2)
-    phi_nh3 = np.arctan2(s * gy, s * gx)
-    phi_nh2 = np.arctan2(-s * gz, rho3)
-    el = blend_angle(phi_nh2, goal_angles[:, 0], rho2, eps)
-    az = blend_angle(phi_nh3, goal_angles[:, 1], rho3, eps)
-    return np.stack([el, az], axis=1)
+    gx, gy, gz = grad[..., 0], grad[..., 1], grad[..., 2]
+    shape = (*grad.shape[:-1], 2)
+    rho = np.empty(shape)  # (rho_2, rho_3) = (|grad|, |(grad_x, grad_y)|)
+    phi_nh = np.empty(shape)
+    rho3 = np.hypot(gx, gy, out=rho[..., 1])
+    np.sqrt(rho3**2 + gz**2, out=rho[..., 0])
+    np.arctan2(-s * gz, rho3, out=phi_nh[..., 0])
+    np.arctan2(s * gy, s * gx, out=phi_nh[..., 1])
+    return blend_angle(phi_nh, goal_angles, rho, eps)
+
+
+def _unit_vectors(elevation: FloatArray, azimuth: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """J(n_2) of :func:`atm_dnf.state.forward_unit_vector` (same values) and cos(elevation).
+
+    Returns
+    -------
+    ndarray, shape (..., 3), and ndarray, shape (...)
+    """
+    cos_el = np.cos(elevation)
+    out = np.empty((*elevation.shape, 3))
+    np.multiply(np.cos(azimuth), cos_el, out=out[..., 0])
+    np.multiply(np.sin(azimuth), cos_el, out=out[..., 1])
+    np.negative(np.sin(elevation), out=out[..., 2])
+    return out, cos_el
 
 
 def dnf_commands(
@@ -164,80 +196,105 @@ def dnf_commands(
         which can exceed it by orders of magnitude and turns the feed-forward
         into a high-gain loop that a lagging 6-DOF aircraft cannot follow.
     """
-    goal_dir = forward_unit_vector(x.goal_angles[:, 0], x.goal_angles[:, 1])
-    own_dir = forward_unit_vector(x.angles[:, 1], x.angles[:, 2])
-    pot = evaluate_potential(x.q, x.r, x.q_goal, goal_dir, x.q_nbr, x.r_nbr, x.valid, potential)
-    grad = pot.grad_own
-    e = x.q - x.q_goal
-    p = np.einsum("mc,mc->m", goal_dir, e)
-    s = -np.ones_like(p) if forward_only else sgn(p)
+    angles = x.angles
+    goal_dir, _ = _unit_vectors(x.goal_angles[:, 0], x.goal_angles[:, 1])
+    own_dir, cos_el = _unit_vectors(angles[:, 1], angles[:, 2])
+    ctx = potential_context(x.r, x.q_goal, goal_dir, x.r_nbr, x.valid, potential)
+    pot = potential_terms(x.q, x.q_nbr, ctx, potential, full=True)
+    assert pot.phi is not None and pot.grad_nbr is not None
+    grad, contact = pot.grad_own, pot.contact
+    s = np.full(grad.shape[0], -1.0) if forward_only else sgn(pot.p)
 
     big_p = np.einsum("mc,mc->m", own_dir, grad)
-    f_mag = gains.k_u * np.einsum("mc,mc->m", grad, grad) + gains.k_z * np.einsum("mc,mc->m", e, e)
+    f_mag = gains.k_u * np.einsum("mc,mc->m", grad, grad) + gains.k_z * pot.gamma
     v_nbr = np.where(x.valid[:, :, None], x.v_nbr, 0.0)
     dphi_dt = np.einsum("mkc,mkc->m", pot.grad_nbr, v_nbr)
-    p_safe = np.where(np.abs(big_p) < _P_FLOOR, sgn(big_p) * _P_FLOOR, big_p)
-    u_raw = -sgn(big_p) * f_mag - np.maximum(dphi_dt, 0.0) / p_safe
+    sgn_p = sgn(big_p)
+    tiny = np.abs(big_p) < _P_FLOOR
+    p_safe = np.where(tiny, sgn_p * _P_FLOOR, big_p) if tiny.any() else big_p
+    u_raw = -sgn_p * f_mag - np.maximum(dphi_dt, 0.0) / p_safe
     guard = np.abs(u_raw) > gains.u_bound
-    u = np.clip(u_raw, -gains.u_bound, gains.u_bound)
-    u = np.where(pot.contact, 0.0, u)
+    u = np.minimum(np.maximum(u_raw, -gains.u_bound), gains.u_bound)
+    if contact.any():
+        u = np.where(contact, 0.0, u)
 
-    ref = reference_angles(grad, s, x.goal_angles, gains.eps)
+    ref = reference_angles(grad, s, x.goal_angles, gains.eps)  # (M, 2)
     u_flown = u if speed_bounds is None else np.clip(u, speed_bounds[0], speed_bounds[1])
-    ref_rate = _reference_rate(x, potential, gains.eps, s, goal_dir, u_flown, own_dir, v_nbr)
+    ref_rate = _reference_rate(x, ctx, potential, gains.eps, s, u_flown, own_dir, v_nbr)
 
     k1, k2, k3 = gains.k_phi
-    err_el = wrap_angle(x.angles[:, 1] - ref[:, 0])
-    err_az = wrap_angle(x.angles[:, 2] - ref[:, 1])
-    w2 = -k2 * err_el + ref_rate[:, 0]
-    w3 = -k3 * err_az + ref_rate[:, 1]
-    cos_el = np.cos(x.angles[:, 1])
-    rho1 = np.sqrt((cos_el * w3) ** 2 + w2**2)
-    phi_nh1 = np.arctan2(s * cos_el * w3, s * w2)
-    bank_ref = blend_angle(phi_nh1, np.zeros_like(phi_nh1), rho1, gains.eps)
-    w1 = -k1 * wrap_angle(x.angles[:, 0] - bank_ref)
-    omega = np.stack([w1, w2, w3], axis=1)
-    phi_hat = np.stack([bank_ref, ref[:, 0], ref[:, 1]], axis=1)
-    v_terms = pot.phi + 0.5 * (err_el**2 + err_az**2)
-    return ControlOutput(u, omega, pot.phi, phi_hat, v_terms, guard, big_p, pot.contact)
+    err = wrap(angles[:, 1:] - ref)  # (elevation, azimuth) errors
+    w23 = np.array([-k2, -k3]) * err + ref_rate
+    w2, w3 = w23[:, 0], w23[:, 1]
+    cos_w3 = cos_el * w3
+    rho1 = np.sqrt(cos_w3**2 + w2**2)
+    phi_nh1 = np.arctan2(s * cos_w3, s * w2)
+    bank_ref = wrap(smoothstep_weight(rho1, gains.eps) * wrap(phi_nh1))  # blend towards 0
+    omega = np.empty((grad.shape[0], 3))
+    np.multiply(-k1, wrap(angles[:, 0] - bank_ref), out=omega[:, 0])
+    omega[:, 1:] = w23
+    phi_hat = np.empty_like(omega)
+    phi_hat[:, 0] = bank_ref
+    phi_hat[:, 1:] = ref
+    err_sq = err * err
+    v_terms = pot.phi + 0.5 * (err_sq[:, 0] + err_sq[:, 1])
+    return ControlOutput(u, omega, pot.phi, phi_hat, v_terms, guard, big_p, contact)
 
 
 def _reference_rate(
     x: NormalisedInputs,
+    ctx: PotentialContext,
     potential: PotentialParams,
     eps: float,
     s: FloatArray,
-    goal_dir: FloatArray,
     u: FloatArray,
     own_dir: FloatArray,
     v_nbr: FloatArray,
 ) -> FloatArray:
-    """d/dt of the smoothed (elevation, azimuth) references along the flow, shape (M, 2)."""
-    v_own = u[:, None] * own_dir
-    speed = np.maximum(
-        np.linalg.norm(v_own, axis=1), np.max(np.linalg.norm(v_nbr, axis=2), axis=1, initial=0.0)
-    )
-    moving = speed > 0.0
-    h = np.where(moving, _FD_DISPLACEMENT / np.where(moving, speed, 1.0), 0.0)
+    """d/dt of the smoothed (elevation, azimuth) references along the flow, shape (M, 2).
 
-    # One batched evaluation of 2M rows: [ahead; behind].
+    Parameters
+    ----------
+    x : NormalisedInputs
+    ctx : PotentialContext
+        The position-independent terms of the current evaluation.
+    potential : PotentialParams
+    eps : float
+        Smoothing radius of (5).
+    s : ndarray, shape (M,)
+        sgn(p_i) at the present, held fixed over the difference.
+    u : ndarray, shape (M,)
+        Own speed along the flow [radii/s].
+    own_dir : ndarray, shape (M, 3)
+        J(n_i2).
+    v_nbr : ndarray, shape (M, K, 3)
+        Neighbour velocities (0 in invalid slots) [radii/s].
+    """
+    v_own = u[:, None] * own_dir
+    # max(|v_own|, max_j |v_j|); sqrt is monotone, so one sqrt of the largest square
+    nbr_sq = (v_nbr * v_nbr).sum(axis=2).max(axis=1, initial=0.0)
+    speed = np.sqrt(np.maximum((v_own * v_own).sum(axis=1), nbr_sq))
+    moving = speed > 0.0
+    all_moving = bool(moving.all())
+    if all_moving:
+        h = _FD_DISPLACEMENT / speed
+    else:
+        h = np.where(moving, _FD_DISPLACEMENT / np.where(moving, speed, 1.0), 0.0)
+
+    # One batched evaluation of the (2, M) displaced states: [ahead, behind].
     dq = h[:, None] * v_own
     dqn = h[:, None, None] * v_nbr
-    pv = evaluate_potential(
-        np.concatenate([x.q + dq, x.q - dq]),
-        np.concatenate([x.r, x.r]),
-        np.concatenate([x.q_goal, x.q_goal]),
-        np.concatenate([goal_dir, goal_dir]),
-        np.concatenate([x.q_nbr + dqn, x.q_nbr - dqn]),
-        np.concatenate([x.r_nbr, x.r_nbr]),
-        np.concatenate([x.valid, x.valid]),
-        potential,
-    )
-    refs = reference_angles(
-        pv.grad_own, np.concatenate([s, s]), np.concatenate([x.goal_angles, x.goal_angles]), eps
-    )
-    m = x.q.shape[0]
-    ahead, behind = refs[:m], refs[m:]
-    rate = wrap_angle(ahead - behind) / np.where(moving, 2.0 * h, 1.0)[:, None]
-    flat = pv.contact[:m] | pv.contact[m:] | ~moving
-    return np.where(flat[:, None], 0.0, rate)
+    q = np.empty((2, *dq.shape))
+    np.add(x.q, dq, out=q[0])
+    np.subtract(x.q, dq, out=q[1])
+    q_nbr = np.empty((2, *dqn.shape))
+    np.add(x.q_nbr, dqn, out=q_nbr[0])
+    np.subtract(x.q_nbr, dqn, out=q_nbr[1])
+    pv = potential_terms(q, q_nbr, ctx, potential, full=False)
+    refs = reference_angles(pv.grad_own, s, x.goal_angles, eps)  # (2, M, 2)
+    if all_moving:
+        rate = wrap(refs[0] - refs[1]) / (2.0 * h)[:, None]
+    else:
+        rate = wrap(refs[0] - refs[1]) / np.where(moving, 2.0 * h, 1.0)[:, None]
+    flat = pv.contact[0] | pv.contact[1] | ~moving
+    return np.where(flat[:, None], 0.0, rate) if flat.any() else rate

@@ -23,16 +23,17 @@ then has no usable gradient at the paper's start.)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from atm_dnf.dnf.collision import (
     CollisionValue,
     product_form,
-    proximity,
     relations_form,
-    sensing_transform,
+    saturate,
 )
 from atm_dnf.state import BoolArray, FloatArray
 
@@ -105,38 +106,256 @@ def f_term(g: FloatArray, X: float, Y: float, form: str) -> tuple[FloatArray, Fl
 
 
 def workspace_term(q: FloatArray, r: FloatArray, form: str) -> tuple[FloatArray, FloatArray]:
-    """beta0_i and its gradient (shape (M,), (M, 3)); > 0 inside the workspace.
+    """beta0_i and its gradient (shapes (...,), (..., 3)); > 0 inside the workspace.
 
     The paper's form ``1 - (|q| + r)^2`` is not differentiable at q = 0; its
     gradient there is taken as 0.
+
+    Parameters
+    ----------
+    q : ndarray, shape (..., 3)
+        Own normalised positions.
+    r : ndarray, shape (...,) (broadcast against ``q[..., 0]``)
+        Own normalised radii.
     """
     if form == "paper":
-        norm = np.linalg.norm(q, axis=1)
-        beta0 = 1.0 - (norm + r) ** 2
-        unit = np.where(norm[:, None] > 0.0, q / np.where(norm > 0.0, norm, 1.0)[:, None], 0.0)
-        grad = -2.0 * (norm + r)[:, None] * unit
-        return beta0, grad
+        norm = np.sqrt((q * q).sum(axis=-1))
+        reach = norm + r
+        nonzero = norm > 0.0
+        if nonzero.all():
+            unit = q / norm[..., None]
+        else:
+            unit = np.where(nonzero[..., None], q / np.where(nonzero, norm, 1.0)[..., None], 0.0)
+        return 1.0 - reach**2, -2.0 * reach[..., None] * unit
     if form == "smooth":
-        return (1.0 - r) ** 2 - np.einsum("mc,mc->m", q, q), -2.0 * q
+        return (1.0 - r) ** 2 - np.einsum("...c,...c->...", q, q), -2.0 * q
     raise ValueError(f"unknown workspace_form {form!r}")
 
 
 def collision_value(b: FloatArray, valid: BoolArray, params: PotentialParams) -> CollisionValue:
-    """G_i in the form selected by ``params.collision_form``."""
+    """G_i in the form selected by ``params.collision_form``.
+
+    Parameters
+    ----------
+    b : ndarray, shape (..., K)
+        Proximities after the sensing transform; any leading shape.
+    valid : ndarray of bool, shape (..., K) (broadcast against ``b``)
+    """
     if params.collision_form == "product":
         return product_form(b, valid)
     if params.collision_form == "relations":
-        return relations_form(
-            b,
-            valid,
+        # The relations form works on rows: flatten the leading axes.
+        lead = b.shape[:-1]
+        rows = (math.prod(lead), b.shape[-1])
+        flat = relations_form(
+            b.reshape(rows),
+            np.broadcast_to(valid, b.shape).reshape(rows),
             lam=params.relation_lambda,
             h=params.relation_h,
             max_neighbours=params.max_relation_neighbours,
         )
+        return CollisionValue(
+            flat.log_g.reshape(lead),
+            flat.dlog_g_dbeta.reshape(b.shape),
+            flat.contact.reshape(lead),
+        )
     raise ValueError(f"unknown collision_form {params.collision_form!r}")
 
 
+class PotentialContext(NamedTuple):
+    """What every evaluation of Phi_i within one planner tick shares.
+
+    The agent's radius, goal and neighbour radii do not move when the
+    positions are displaced (the d/dt phi_nh difference of
+    :mod:`atm_dnf.dnf.control`), so the terms built from them alone are
+    computed once. Build with :func:`potential_context`.
+
+    Attributes
+    ----------
+    r : ndarray, shape (M,)
+        Own normalised radii.
+    q_goal : ndarray, shape (M, 3)
+        Normalised goal positions.
+    goal_dir : ndarray, shape (M, 3)
+        Unit vectors J(n_i2d) of the goal orientation.
+    contact_radius_sq : ndarray, shape (M, K)
+        ``(r_i + r_j)^2``.
+    beta_s : ndarray, shape (M, K), or None
+        ``d_s^2 - (r_i + r_j)^2`` with a sensing radius, else None.
+    valid : ndarray of bool, shape (M, K)
+        Which slots hold a usable neighbour.
+    log_x : float
+        log X.
+    """
+
+    r: FloatArray
+    q_goal: FloatArray
+    goal_dir: FloatArray
+    contact_radius_sq: FloatArray
+    beta_s: FloatArray | None
+    valid: BoolArray
+    log_x: float
+
+
+def potential_context(
+    r: FloatArray,
+    q_goal: FloatArray,
+    goal_dir: FloatArray,
+    r_nbr: FloatArray,
+    valid: BoolArray,
+    params: PotentialParams,
+) -> PotentialContext:
+    """The position-independent part of Phi_i (shapes as in :func:`evaluate_potential`)."""
+    contact_radius_sq = (r[:, None] + r_nbr) ** 2
+    sensing = params.sensing_radius
+    beta_s = None if sensing is None else sensing**2 - contact_radius_sq
+    return PotentialContext(
+        r, q_goal, goal_dir, contact_radius_sq, beta_s, valid, float(np.log(params.X))
+    )
+
+
+class PotentialTerms(NamedTuple):
+    """Phi_i, its gradients and the terms the control law reuses.
+
+    Leading shape ``(...)``: (M,) for one batch of agents, (2, M) for the
+    displaced pair of the d/dt phi_nh difference.
+
+    Attributes
+    ----------
+    phi : ndarray, shape (...,), or None
+        Phi_i (None unless asked for).
+    grad_own : ndarray, shape (..., 3)
+        d Phi_i / d q_i.
+    grad_nbr : ndarray, shape (..., K, 3), or None
+        d Phi_i / d q_j (None unless asked for).
+    contact, outside : ndarray of bool, shape (...,)
+        As in :class:`PotentialValue`.
+    error : ndarray, shape (..., 3)
+        q_i - q_di.
+    gamma : ndarray, shape (...,)
+        |q_i - q_di|^2.
+    p : ndarray, shape (...,)
+        p_i = J(n_i2d)^T (q_i - q_di).
+    """
+
+    phi: FloatArray | None
+    grad_own: FloatArray
+    grad_nbr: FloatArray | None
+    contact: BoolArray
+    outside: BoolArray
+    error: FloatArray
+    gamma: FloatArray
+    p: FloatArray
+
+
 @np.errstate(under="ignore")  # underflow to 0 is harmless here; nothing else is ignored
+def potential_terms(
+    q: FloatArray,
+    q_nbr: FloatArray,
+    ctx: PotentialContext,
+    params: PotentialParams,
+    *,
+    full: bool = True,
+) -> PotentialTerms:
+    """Phi_i and its gradients at positions ``q``, ``q_nbr`` (any leading shape).
+
+    Parameters
+    ----------
+    q : ndarray, shape (..., 3)
+        Own normalised positions; ``(...)`` is (M,) or (L, M).
+    q_nbr : ndarray, shape (..., K, 3)
+        Normalised neighbour positions.
+    ctx : PotentialContext
+        Radii, goals and validity of the M agents (broadcast over the leading
+        axes).
+    params : PotentialParams
+    full : bool
+        Also compute Phi_i and d Phi_i / d q_j. Without, only what the
+        reference angles need (grad_own, contact).
+
+    Returns
+    -------
+    PotentialTerms
+    """
+    k = params.k
+    diff = q[..., None, :] - q_nbr  # q_i - q_j, (..., K, 3)
+    beta = np.einsum("...c,...c->...", diff, diff) - ctx.contact_radius_sq
+    if ctx.beta_s is None:
+        coll = collision_value(beta, ctx.valid, params)
+        dlog_dbeta = coll.dlog_g_dbeta  # (..., K)
+    else:
+        b, db_dbeta = saturate(beta, ctx.beta_s)
+        coll = collision_value(b, ctx.valid, params)
+        dlog_dbeta = coll.dlog_g_dbeta * db_dbeta
+    contact = coll.contact
+    any_contact = bool(contact.any())
+    # grad_{q_j} log G = -2 dlogG/dbeta_ij (q_i - q_j); grad_{q_i} log G is minus their sum
+    grad_log_g_nbr = -2.0 * dlog_dbeta[..., None] * diff  # (..., K, 3)
+    grad_log_g_own = -grad_log_g_nbr.sum(axis=-2)  # (..., 3)
+
+    log_g = np.where(contact, 0.0, coll.log_g) if any_contact else coll.log_g
+    below_x = log_g < ctx.log_x
+    near = bool(below_x.any())  # else f = 0 and G f'(G) = 0 for every row
+    if near:
+        g_small = np.where(below_x, np.exp(np.minimum(log_g, 0.0)), params.X)
+        f, df = f_term(g_small, params.X, params.Y, params.f_form)
+        g_df = np.where(below_x, df * g_small, 0.0)  # G f'(G)
+
+    e = q - ctx.q_goal
+    gamma = np.einsum("...c,...c->...", e, e)
+    p = np.einsum("...c,...c->...", ctx.goal_dir, e)
+    h_nh = params.eps_nh + p**2
+    grad_h = 2.0 * p[..., None] * ctx.goal_dir
+    beta0, grad_beta0 = workspace_term(q, ctx.r, params.workspace_form)
+
+    if near:
+        n_val = gamma + f
+        grad_n_own = 2.0 * e + g_df[..., None] * grad_log_g_own
+    else:
+        n_val = gamma
+        grad_n_own = 2.0 * e
+    log_n = np.log(np.maximum(n_val, _TINY))
+    log_hg = np.log(h_nh) + log_g
+
+    # Outside the workspace (beta0 < 0) the boundary value is held: beta0 is
+    # clamped at 0, so Phi = 1 and the gradient is the one-sided boundary
+    # gradient, which drives the agent back inside.
+    outside = beta0 <= 0.0
+    k_log_n = k * log_n
+    if outside.any():
+        beta0 = np.maximum(beta0, 0.0)
+        log_b = log_hg + np.log(np.where(outside, 1.0, beta0))
+        log_d = np.where(outside, k_log_n, np.logaddexp(k_log_n, log_b))
+    else:
+        log_d = np.logaddexp(k_log_n, log_hg + np.log(beta0))
+
+    log_d_k = log_d / k
+    d_inv_k = np.exp(-log_d_k)  # D^(-1/k)
+    w = np.exp(np.minimum(log_hg - log_d, 700.0))  # H G / D
+    b_over_d = w * beta0
+    grad_b_over_d = w[..., None] * (
+        (beta0 / h_nh)[..., None] * grad_h + beta0[..., None] * grad_log_g_own + grad_beta0
+    )
+    n_k = n_val / k
+    grad_own = d_inv_k[..., None] * (
+        b_over_d[..., None] * grad_n_own - n_k[..., None] * grad_b_over_d
+    )
+    if any_contact:
+        grad_own = np.where(contact[..., None], 0.0, grad_own)
+    if not full:
+        return PotentialTerms(None, grad_own, None, contact, outside, e, gamma, p)
+    phi = np.where(n_val > 0.0, np.exp(log_n - log_d_k), 0.0)
+    if near:
+        nbr_factor = d_inv_k * (b_over_d * g_df - n_k * w * beta0)
+    else:
+        nbr_factor = d_inv_k * (-(n_k * w * beta0))  # b_over_d * 0 - x is exactly -x
+    grad_nbr = nbr_factor[..., None, None] * grad_log_g_nbr
+    if any_contact:
+        phi = np.where(contact, 1.0, phi)
+        grad_nbr = np.where(contact[..., None, None], 0.0, grad_nbr)
+    return PotentialTerms(phi, grad_own, grad_nbr, contact, outside, e, gamma, p)
+
+
 def evaluate_potential(
     q: FloatArray,
     r: FloatArray,
@@ -171,56 +390,7 @@ def evaluate_potential(
     -------
     PotentialValue
     """
-    k = params.k
-    beta, diff = proximity(q, r, q_nbr, r_nbr)
-    b, db_dbeta = sensing_transform(beta, r, r_nbr, params.sensing_radius)
-    coll = collision_value(b, valid, params)
-    dlog_dbeta = coll.dlog_g_dbeta * db_dbeta  # (M, K)
-    # grad_{q_i} log G and grad_{q_j} log G
-    grad_log_g_nbr = -2.0 * dlog_dbeta[:, :, None] * diff  # (M, K, 3)
-    grad_log_g_own = -np.sum(grad_log_g_nbr, axis=1)  # (M, 3)
-
-    log_g = np.where(coll.contact, 0.0, coll.log_g)
-    below_x = log_g < np.log(params.X)
-    g_small = np.where(below_x, np.exp(np.minimum(log_g, 0.0)), params.X)
-    f, df = f_term(g_small, params.X, params.Y, params.f_form)
-    g_df = np.where(below_x, df * g_small, 0.0)  # G f'(G)
-
-    e = q - q_goal
-    gamma = np.einsum("mc,mc->m", e, e)
-    p = np.einsum("mc,mc->m", goal_dir, e)
-    h_nh = params.eps_nh + p**2
-    grad_h = 2.0 * p[:, None] * goal_dir
-    beta0, grad_beta0 = workspace_term(q, r, params.workspace_form)
-
-    n_val = gamma + f
-    grad_n_own = 2.0 * e + g_df[:, None] * grad_log_g_own
-    log_n = np.log(np.maximum(n_val, _TINY))
-    log_h = np.log(h_nh)
-
-    # Outside the workspace (beta0 < 0) the boundary value is held: beta0 is
-    # clamped at 0, so Phi = 1 and the gradient is the one-sided boundary
-    # gradient, which drives the agent back inside.
-    outside = beta0 <= 0.0
-    beta0 = np.maximum(beta0, 0.0)
-    log_b = log_h + log_g + np.log(np.where(outside, 1.0, beta0))
-    log_d = np.where(outside, k * log_n, np.logaddexp(k * log_n, log_b))
-
-    d_inv_k = np.exp(-log_d / k)
-    phi = np.where(n_val > 0.0, np.exp(log_n - log_d / k), 0.0)
-    w = np.exp(np.minimum(log_h + log_g - log_d, 700.0))  # H G / D
-    b_over_d = w * beta0
-    grad_b_over_d = w[:, None] * (
-        (beta0 / h_nh)[:, None] * grad_h + beta0[:, None] * grad_log_g_own + grad_beta0
-    )
-    grad_own = d_inv_k[:, None] * (
-        b_over_d[:, None] * grad_n_own - (n_val / k)[:, None] * grad_b_over_d
-    )
-    nbr_factor = d_inv_k * (b_over_d * g_df - (n_val / k) * w * beta0)  # (M,)
-    grad_nbr = nbr_factor[:, None, None] * grad_log_g_nbr
-
-    blocked = coll.contact
-    phi = np.where(blocked, 1.0, phi)
-    grad_own = np.where(blocked[:, None], 0.0, grad_own)
-    grad_nbr = np.where(blocked[:, None, None], 0.0, grad_nbr)
-    return PotentialValue(phi, grad_own, grad_nbr, coll.contact, outside)
+    ctx = potential_context(r, q_goal, goal_dir, r_nbr, valid, params)
+    t = potential_terms(q, q_nbr, ctx, params, full=True)
+    assert t.phi is not None and t.grad_nbr is not None
+    return PotentialValue(t.phi, t.grad_own, t.grad_nbr, t.contact, t.outside)
