@@ -7,7 +7,9 @@ For N c172p aircraft on a ring of radius 4 km, each flying to the opposite side
 - **bare**: the same N aircraft, trimmed the same way, stepped in lock-step with
   ``FGFDMExec.run()`` for the same simulated time and nothing else;
 - **coupled**: ``Simulation(scenario).run()``: planner + autopilot + JSBSim +
-  surveillance + logging, everything the run does except writing files.
+  surveillance + logging, everything the run does except writing files, with
+  the autopilot as a JSBSim system (the default) and, for comparison, with the
+  Python autopilot.
 
 Both include the trims. Printed: wall times, the ratio coupled / bare, the
 real-time factors (simulated seconds per wall second) and where the coupled
@@ -31,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
-from atm_dnf.factory import make_envelope, make_flight_model, make_planner
+from atm_dnf.factory import make_envelope, make_planner
 from atm_dnf.scenario.model import (
     AgentSpec,
     PlannerParams,
@@ -76,10 +78,13 @@ def ring_scenario(
 
 
 def bare_run(scenario: Scenario) -> float:
-    """Trim the scenario's aircraft and step only the FDMs; wall time [s]."""
+    """Trim the scenario's aircraft and step only the FDMs; wall time [s].
+
+    The aircraft are loaded as JSBSim ships them (the Python-autopilot backend
+    installs no autopilot system) and nothing but ``run()`` is called.
+    """
     start = time.perf_counter()
-    model = make_flight_model(scenario)
-    assert isinstance(model, JSBSimModel)
+    model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend="python")
     model.reset(initial_fleet_state(scenario, make_envelope(scenario)))
     runs = [ac.run for ac in model.aircraft]
     for _ in range(round(scenario.simulation.duration_s * 120)):
@@ -110,12 +115,13 @@ class _PlannerProxy:
         self.plan = plan
 
 
-def coupled_run(scenario: Scenario) -> tuple[float, float, float, str]:
-    """Full Simulation; (wall, planner, flight model [s], status)."""
+def coupled_run(scenario: Scenario, backend: str = "jsbsim") -> tuple[float, float, float, str]:
+    """Full Simulation with the autopilot ``backend``; (wall, planner, flight model [s], status)."""
     start = time.perf_counter()
     planner = make_planner(scenario)
     plan = _Timed(planner.plan)
-    sim = Simulation(scenario, planner=_PlannerProxy(plan))
+    model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend=backend)
+    sim = Simulation(scenario, planner=_PlannerProxy(plan), flight_model=model)
     step = _Timed(sim.flight_model.step)
     sim.flight_model.step = step  # type: ignore[method-assign]
     result = sim.run()
@@ -142,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     for physics_hz in args.physics_hz:
         for n in args.sizes:
             scenario = ring_scenario(n, duration, physics_hz=physics_hz)
-            bare, coupled, planner, model = [], [], [], []
+            bare, coupled, coupled_py, planner, model = [], [], [], [], []
             status = "ok"
             for _ in range(repeats):
                 bare.append(bare_run(scenario))
@@ -150,12 +156,24 @@ def main(argv: list[str] | None = None) -> int:
                 coupled.append(wall)
                 planner.append(p)
                 model.append(m)
-            b, c = statistics.median(bare), statistics.median(coupled)
+                coupled_py.append(coupled_run(scenario, "python")[0])
+            b, c, c_py = (statistics.median(x) for x in (bare, coupled, coupled_py))
             rows.append(
-                (physics_hz, n, b, c, statistics.median(planner), statistics.median(model), status)
+                (
+                    physics_hz,
+                    n,
+                    b,
+                    c,
+                    c_py,
+                    statistics.median(planner),
+                    statistics.median(model),
+                    status,
+                )
             )
             print(
-                f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s, coupled {c:.2f} s ({c / b:.2f}x)",
+                f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s, "
+                f"coupled {c:.2f} s ({c / b:.2f}x), "
+                f"with the Python autopilot {c_py:.2f} s ({c_py / b:.2f}x)",
                 file=sys.stderr,
                 flush=True,
             )
@@ -165,17 +183,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     header = [
         "simulation tick [Hz]", "aircraft", "bare JSBSim [s]", "coupled run [s]",
-        "coupled / bare", "real time x (bare)", "real time x (coupled)", "planner [s]",
-        "flight model [s]", "rest of loop [s]",
+        "coupled / bare", "Python autopilot [s]", "Python autopilot / bare",
+        "real time x (bare)", "real time x (coupled)", "planner [s]", "flight model [s]",
+        "rest of loop [s]",
     ]  # fmt: skip
     print("| " + " | ".join(header) + " |")
     print("|" + "---:|" * len(header))
-    for physics_hz, n, b, c, p, m, status in rows:
+    for physics_hz, n, b, c, c_py, p, m, status in rows:
         flag = "" if status == "ok" else f" ({status})"
         cells = [
             f"{physics_hz}", f"{n}", f"{b:.2f}", f"{c:.2f}{flag}", f"{c / b:.2f}",
-            f"{duration / b:.0f}", f"{duration / c:.0f}", f"{p:.2f}", f"{m:.2f}",
-            f"{c - p - m:.2f}",
+            f"{c_py:.2f}", f"{c_py / b:.2f}", f"{duration / b:.0f}", f"{duration / c:.0f}",
+            f"{p:.2f}", f"{m:.2f}", f"{c - p - m:.2f}",
         ]  # fmt: skip
         print("| " + " | ".join(cells) + " |")
     return 0

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from atm_dnf.aircraft_profiles import envelope_of_profiles, load_profile
+from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ
 from atm_dnf.dynamics.jsbsim_model import DIAGNOSTIC_COLUMNS, JSBSimModel
 from atm_dnf.errors import InputError
 from atm_dnf.geodesy import LocalFrame
+from atm_dnf.paths import scenarios_dir
+from atm_dnf.scenario import consistency
+from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import (
     AgentSpec,
     PlannerParams,
@@ -142,3 +147,19 @@ def test_from_scenario_rejects_rates_that_do_not_fit_120_hz() -> None:
         JSBSimModel.from_scenario(scenario(autopilot_hz=50, physics_hz=100, planner_hz=10), None)
     assert any("simulation.autopilot_hz" in p for p in info.value.problems)
     assert any("simulation.physics_hz" in p for p in info.value.problems)
+
+
+def test_tick_and_autopilot_rates_need_only_divide_120_hz() -> None:
+    """A 10 Hz simulation tick with a 30 Hz autopilot (the benchmark's) is accepted."""
+    m = JSBSimModel.from_scenario(scenario(autopilot_hz=30, physics_hz=10, planner_hz=10), None)
+    assert m.autopilot_hz == 30
+    assert consistency.JSBSIM_HZ == JSBSIM_HZ
+
+
+def test_loader_accepts_a_tick_slower_than_the_autopilot(tmp_path: Path) -> None:
+    text = (scenarios_dir() / "headon_c172p.toml").read_text()
+    assert "physics_hz = 120" in text
+    path = tmp_path / "headon_10hz.toml"
+    path.write_text(text.replace("physics_hz = 120", "physics_hz = 10"))
+    sc = load_scenario(path)
+    assert (sc.simulation.physics_hz, sc.simulation.autopilot_hz) == (10, 30)

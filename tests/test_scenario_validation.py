@@ -118,8 +118,8 @@ CASES: list[tuple[str, list[tuple[str, str]], list[str]]] = [
     ("goal_outside", [("goal_m = [0.0, 0.8, 0.0]", "goal_m = [0.0, 0.8, 0.7]")], ["agents[1].goal_m"]),  # noqa: E501
     ("elevation_90", [("attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [0.0, 90.0, 0.0]")], ["agents[0].attitude_deg"]),  # noqa: E501
     ("deg_and_rad", [("attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [0.0, 0.0, 0.0]\nattitude_rad = [0.0, 0.0, 0.0]")], ["agents[0].attitude_rad"]),  # noqa: E501
-    ("jsbsim_needs_flyable_and_aircraft", [('model = "kinematic"', 'model = "jsbsim"'), ("physics_hz = 1000", "physics_hz = 1200")], ["simulation.speed_policy", "agents[0].aircraft", "agents[1].aircraft"]),  # noqa: E501
-    ("jsbsim_autopilot_rate", [('model = "kinematic"\nspeed_policy = "paper"', 'model = "jsbsim"\nspeed_policy = "flyable"'), (AGENTS, AGENTS.replace('radius_m = 0.05', 'radius_m = 0.05\naircraft = "no_such_plane"'))], ["simulation.autopilot_hz", "agents[0].aircraft", "agents[1].aircraft"]),  # noqa: E501
+    ("jsbsim_needs_flyable_and_aircraft", [('model = "kinematic"', 'model = "jsbsim"'), ("physics_hz = 1000", "physics_hz = 1200")], ["simulation.physics_hz", "simulation.speed_policy", "agents[0].aircraft", "agents[1].aircraft"]),  # noqa: E501
+    ("jsbsim_autopilot_rate", [('model = "kinematic"\nspeed_policy = "paper"', 'model = "jsbsim"\nspeed_policy = "flyable"'), (AGENTS, AGENTS.replace('radius_m = 0.05', 'radius_m = 0.05\naircraft = "no_such_plane"'))], ["simulation.physics_hz", "agents[0].aircraft", "agents[1].aircraft"]),  # noqa: E501
     ("flyable_needs_aircraft", [('speed_policy = "paper"', 'speed_policy = "flyable"')], ["agents[0].aircraft", "agents[1].aircraft"]),  # noqa: E501
     ("unknown_aircraft", [('id = "A1"', 'id = "A1"\naircraft = "no_such_plane"')], ["agents[0].aircraft"]),  # noqa: E501
     ("aircraft_path_traversal", [('id = "A1"', 'id = "A1"\naircraft = "../scenarios/seed_4agents"')], ["agents[0].aircraft"]),  # noqa: E501

@@ -1,12 +1,26 @@
 """N JSBSim 6-DOF aircraft, each flown by an autopilot, behind the FlightModel interface.
 
 Pipeline position: ``Commands (u, omega) -> autopilot (at autopilot_hz) -> fcs/* ->
-FGFDMExec x N (at 120 Hz) -> FleetState``. The commands are *targets*: ``u`` for
-the true airspeed, ``omega[:, 1]`` for the flight-path-angle rate and
-``omega[:, 2]`` for the course rate. The autopilot integrates the (clipped)
-rates into reference angles and tracks them (see :mod:`autopilot`); the paper's
-bank rate ``omega[:, 0]`` is ignored because a fixed-wing aircraft's bank is
-slaved to its turn rate.
+FGFDMExec x N (at 120 Hz) -> FleetState``.
+
+Two implementations of the same autopilot (:mod:`autopilot`) can fly:
+
+- ``autopilot_backend = "jsbsim"`` (the default): the laws as a JSBSim system
+  (``autopilot/jsbsim_autopilot.xml``, :mod:`atm_dnf.dynamics.jsbsim_autopilot`),
+  executed by JSBSim inside ``run()`` of the frames ``k % (120 / autopilot_hz)
+  == 0`` (k counted from the reset). Python sets three targets per aircraft
+  when a new command arrives and reads the state at the end of each step;
+  stepping costs little more than bare JSBSim.
+- ``autopilot_backend = "python"``: :class:`autopilot.Autopilot` runs in Python
+  before the JSBSim frames ``k % (120 / autopilot_hz) == 0``, reading the
+  airframe state and writing the surface commands itself. It is the reference
+  the system is tested equal to, and the only one with position feedback.
+
+The commands are *targets*: ``u`` for the true airspeed, ``omega[:, 1]`` for
+the flight-path-angle rate and ``omega[:, 2]`` for the course rate. The
+autopilot integrates the (clipped) rates into reference angles and tracks them
+(see :mod:`autopilot`); the paper's bank rate ``omega[:, 0]`` is ignored
+because a fixed-wing aircraft's bank is slaved to its turn rate.
 
 The FleetState read back from the FDMs:
 
@@ -21,24 +35,26 @@ The FleetState read back from the FDMs:
 ``step(commands, dt)`` needs ``dt`` to be a whole number of JSBSim periods
 (1/120 s); the autopilot runs on every ``120 / autopilot_hz``-th JSBSim step,
 counted from the reset, so the result does not depend on how the caller splits
-time into steps. Each aircraft is checked at every autopilot tick and at the
-end of every step; a failure raises :class:`FlightModelFailure` with ``kind``
-``stall`` (angle of attack beyond the stall angle, or airspeed below 0.9 of the
-minimum), ``loss_of_control`` (bank beyond 80 deg, pitch outside the failure
-range), ``ground_contact`` (height above ground below the profile's margin),
-``non_finite``, or ``trim_failure`` (at reset).
+time into steps. Each aircraft is checked at the end of every step (and, with
+the Python autopilot, at every autopilot tick); a failure raises
+:class:`FlightModelFailure` with ``kind`` ``stall`` (angle of attack beyond
+the stall angle, or airspeed below 0.9 of the minimum), ``loss_of_control``
+(bank beyond 80 deg, pitch outside the failure range), ``ground_contact``
+(height above ground below the profile's margin), ``non_finite``, or
+``trim_failure`` (at reset).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from atm_dnf.aircraft_profiles import AircraftProfile, profiles_for_agents
 from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
+from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem, SystemSnapshot
 from atm_dnf.dynamics.jsbsim_fdm import (
     JSBSIM_HZ,
     JSBSimAircraft,
@@ -61,7 +77,11 @@ from atm_dnf.state import (
     FloatArray,
     check_shape,
 )
-from autopilot import AirframeState, Autopilot, Targets, TrimPoint
+from autopilot import AirframeState, Autopilot, AutopilotGains, Targets, TrimPoint
+from autopilot.autopilot import AutopilotDiagnostics
+
+#: Values of ``autopilot_backend``.
+AUTOPILOT_BACKENDS = ("jsbsim", "python")
 
 
 @dataclass(frozen=True)
@@ -120,6 +140,21 @@ DIAGNOSTIC_COLUMNS = {
 }
 
 
+def _resolve_backend(requested: str | None, position_feedback: bool) -> str:
+    """The autopilot backend to fly (see :class:`JSBSimModel`)."""
+    if requested is None:
+        return "python" if position_feedback else "jsbsim"
+    if requested not in AUTOPILOT_BACKENDS:
+        raise ValueError(
+            f"autopilot_backend: expected one of {AUTOPILOT_BACKENDS}, got {requested!r}"
+        )
+    if requested == "jsbsim" and position_feedback:
+        raise ValueError(
+            'autopilot_backend: position feedback is implemented by the "python" autopilot only'
+        )
+    return requested
+
+
 def _wrap(angle: float) -> float:
     """Wrap to (-pi, pi]."""
     a = math.fmod(angle + math.pi, 2.0 * math.pi)
@@ -146,6 +181,10 @@ class JSBSimModel(FlightModel):
         positive (default: each profile's cruise speed).
     position_feedback : bool or None
         Override the profiles' ``position_feedback`` setting.
+    autopilot_backend : {"jsbsim", "python"} or None
+        Where the autopilot runs (see the module docstring). None: ``"jsbsim"``
+        unless an aircraft uses position feedback, which only the Python
+        autopilot implements.
     """
 
     def __init__(
@@ -157,6 +196,7 @@ class JSBSimModel(FlightModel):
         *,
         default_speed_mps: Sequence[float] | None = None,
         position_feedback: bool | None = None,
+        autopilot_backend: str | None = None,
     ) -> None:
         super().__init__(len(profiles), envelope)
         if autopilot_hz <= 0 or JSBSIM_HZ % autopilot_hz != 0:
@@ -173,8 +213,19 @@ class JSBSimModel(FlightModel):
             else [float(v) for v in default_speed_mps]
         )
         self.position_feedback = position_feedback
+        self._gains: list[AutopilotGains] = [
+            p.gains
+            if position_feedback is None
+            else replace(p.gains, position_feedback=position_feedback)
+            for p in self.profiles
+        ]
+        self.autopilot_backend = _resolve_backend(
+            autopilot_backend, any(g.position_feedback for g in self._gains)
+        )
         self.aircraft: list[JSBSimAircraft] = []
-        self.autopilots: list[Autopilot] = []
+        self.autopilots: list[Autopilot] = []  # the Python backend's
+        self.systems: list[AutopilotSystem] = []  # the JSBSim backend's
+        self._runs: list[Callable[[], bool]] = []
         self.trim_log: list[str] = []
         self._tick = 0  # JSBSim steps since the reset
         self._raw: list[list[float]] = []
@@ -201,8 +252,12 @@ class JSBSimModel(FlightModel):
         self._tracking_commands: Commands | None = None
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario, envelope: Envelope | None) -> JSBSimModel:
+    def from_scenario(
+        cls, scenario: Scenario, envelope: Envelope | None, autopilot_backend: str | None = None
+    ) -> JSBSimModel:
         """Build the model a scenario asks for (profiles from each agent's ``aircraft``).
+
+        ``autopilot_backend`` is passed on to the constructor.
 
         Raises
         ------
@@ -230,19 +285,6 @@ class JSBSimModel(FlightModel):
                     sim.physics_hz,
                 )
             )
-        elif (
-            sim.autopilot_hz > 0
-            and sim.physics_hz % sim.autopilot_hz != 0
-            and sim.autopilot_hz < sim.physics_hz
-        ):
-            problems.append(
-                problem(
-                    source,
-                    "simulation.autopilot_hz",
-                    f"a divisor of physics_hz = {sim.physics_hz}",
-                    sim.autopilot_hz,
-                )
-            )
         try:
             profiles = profiles_for_agents(scenario)
         except InputError as err:
@@ -256,7 +298,14 @@ class JSBSimModel(FlightModel):
             a.speed_mps if a.speed_mps is not None else p.envelope.cruise_speed_mps
             for a, p in zip(scenario.agents, profiles, strict=True)
         ]
-        return cls(profiles, frame, envelope, sim.autopilot_hz, default_speed_mps=speeds)
+        return cls(
+            profiles,
+            frame,
+            envelope,
+            sim.autopilot_hz,
+            default_speed_mps=speeds,
+            autopilot_backend=autopilot_backend,
+        )
 
     # --- reset --------------------------------------------------------------------------
 
@@ -266,8 +315,10 @@ class JSBSimModel(FlightModel):
         self._tick = 0
         self.aircraft = []
         self.autopilots = []
+        self.systems = []
+        on_jsbsim = self.autopilot_backend == "jsbsim"
         # The private model copy is only read while loading: delete it right away.
-        with PrivateModels() as models:
+        with PrivateModels(with_autopilot=on_jsbsim) as models:
             for i, profile in enumerate(self.profiles):
                 try:
                     self.aircraft.append(
@@ -281,6 +332,7 @@ class JSBSimModel(FlightModel):
                 except ModelSetupError as err:
                     raise FlightModelFailure("trim_failure", i, str(err)) from err
         lat, lon, alt = self.frame.ned_to_geodetic(initial.position_m)
+        trim_points: list[TrimPoint] = []
         for i, (ac, profile) in enumerate(zip(self.aircraft, self.profiles, strict=True)):
             speed = float(initial.speed_mps[i])
             if not speed > 0.0:
@@ -306,14 +358,7 @@ class JSBSimModel(FlightModel):
                 ) from err
             self.trim_log.extend(log.records)
             log.records.clear()
-            gains = profile.gains
-            if self.position_feedback is not None:
-                from dataclasses import replace
-
-                gains = replace(gains, position_feedback=self.position_feedback)
-            autopilot = Autopilot(
-                gains,
-                profile.autopilot_limits(),
+            trim_points.append(
                 TrimPoint(
                     speed_mps=trim.airspeed_mps,
                     gamma_rad=trim.gamma_rad,
@@ -322,12 +367,29 @@ class JSBSimModel(FlightModel):
                     elevator=0.0,
                     aileron=trim.aileron,
                     rudder=trim.rudder,
-                ),
+                )
             )
-            self.autopilots.append(autopilot)
         self._raw = [ac.read_raw() for ac in self.aircraft]
-        for i, autopilot in enumerate(self.autopilots):
-            autopilot.reset(self._airframe(i))
+        for i, (ac, profile, trim_point) in enumerate(
+            zip(self.aircraft, self.profiles, trim_points, strict=True)
+        ):
+            limits = profile.autopilot_limits()
+            if on_jsbsim:
+                system = AutopilotSystem(ac.fdm)
+                system.engage(
+                    self._gains[i],
+                    limits,
+                    trim_point,
+                    self._decimation,
+                    1.0 / JSBSIM_HZ,
+                    self._airframe(i),
+                )
+                self.systems.append(system)
+            else:
+                autopilot = Autopilot(self._gains[i], limits, trim_point)
+                autopilot.reset(self._airframe(i))
+                self.autopilots.append(autopilot)
+        self._runs = [ac.run for ac in self.aircraft]
         self._raw_fresh = True
         self._check_failures()
         state = self._fleet_state(initial.active)
@@ -399,13 +461,47 @@ class JSBSimModel(FlightModel):
         self._saturation_stale = True
         self._held_clipped = Commands(u, w)
         u_l, el_l, az_l = u.tolist(), w[:, ELEVATION].tolist(), w[:, AZIMUTH].tolist()
-        self._targets = [Targets(u_l[i], el_l[i], az_l[i]) for i in range(n)]
+        if self.systems:
+            for i, system in enumerate(self.systems):
+                system.set_targets(u_l[i], el_l[i], az_l[i])
+        else:
+            self._targets = [Targets(u_l[i], el_l[i], az_l[i]) for i in range(n)]
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         if commands is not self._held_clipped:  # called directly, not through step()
             self._hold(commands)
             commands = self._held_clipped
         n_sub = round(dt_s * JSBSIM_HZ)
+        if self.systems:
+            self._run_frames_with_system(n_sub)
+        else:
+            self._run_frames_with_python(n_sub)
+        self._raw = [ac.read_raw() for ac in self.aircraft]
+        self._raw_fresh = True
+        self._check_failures()
+        self._tracking_commands = commands
+        # The latest autopilot update governs every JSBSim step until the next one.
+        if self.systems:
+            env_saturated = [s.envelope_saturated() for s in self.systems]
+            self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
+        elif self._saturation_stale:
+            env_saturated = [ap.diagnostics.envelope_saturated for ap in self.autopilots]
+            self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
+            self._saturation_stale = False
+        return self._fleet_state(self.state.active)
+
+    def _run_frames_with_system(self, n_sub: int) -> None:
+        """n_sub JSBSim frames of every aircraft; the autopilot runs inside JSBSim."""
+        runs = self._runs
+        for _ in range(n_sub):
+            for run in runs:
+                run()
+        self._tick += n_sub
+        self._raw_fresh = False
+
+    def _run_frames_with_python(self, n_sub: int) -> None:
+        """n_sub JSBSim frames of every aircraft, the Python autopilot before every
+        ``decimation``-th frame (failures checked there too)."""
         targets = self._targets
         aircraft = self.aircraft
         autopilots = self.autopilots
@@ -422,16 +518,6 @@ class JSBSimModel(FlightModel):
                 ac.run()
             self._tick += 1
             self._raw_fresh = False
-        self._raw = [ac.read_raw() for ac in aircraft]
-        self._raw_fresh = True
-        self._check_failures()
-        self._tracking_commands = commands
-        # The latest autopilot update governs every JSBSim step until the next one.
-        if self._saturation_stale:
-            env_saturated = [ap.diagnostics.envelope_saturated for ap in autopilots]
-            self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
-            self._saturation_stale = False
-        return self._fleet_state(self.state.active)
 
     def _airframe(self, i: int) -> AirframeState:
         raw = self._raw[i]
@@ -461,6 +547,11 @@ class JSBSimModel(FlightModel):
         return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy())
 
     def _check_failures(self) -> None:
+        for i, system in enumerate(self.systems):
+            if system.non_finite():
+                raise FlightModelFailure(
+                    "non_finite", i, "the autopilot met a NaN or infinite value"
+                )
         for i, raw in enumerate(self._raw):
             fail = self._failure[i]
             if not math.isfinite(sum(raw)):  # NaN and +-inf propagate through the sum
@@ -514,10 +605,14 @@ class JSBSimModel(FlightModel):
     @property
     def last_tracking(self) -> TrackingDiagnostics | None:
         """What each autopilot aimed at after the last step (None before the reset)."""
-        if not self.autopilots or self._tracking_commands is None:
+        if not (self.autopilots or self.systems) or self._tracking_commands is None:
             return None
         commands = self._tracking_commands
-        diags = [ap.diagnostics for ap in self.autopilots]
+        diags: Sequence[AutopilotDiagnostics | SystemSnapshot] = (
+            [s.snapshot() for s in self.systems]
+            if self.systems
+            else [ap.diagnostics for ap in self.autopilots]
+        )
         return TrackingDiagnostics(
             speed_cmd_mps=commands.u_mps.copy(),
             elevation_rate_cmd_radps=commands.omega_radps[:, ELEVATION].copy(),
@@ -526,8 +621,8 @@ class JSBSimModel(FlightModel):
             elevation_ref_rad=np.array([d.gamma_ref_rad for d in diags]),
             azimuth_ref_rad=np.array([d.course_ref_rad for d in diags]),
             bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
-            cross_track_m=np.array([d.cross_track_m for d in diags]),
-            height_error_m=np.array([d.height_error_m for d in diags]),
+            cross_track_m=np.array([getattr(d, "cross_track_m", 0.0) for d in diags]),
+            height_error_m=np.array([getattr(d, "height_error_m", 0.0) for d in diags]),
             envelope_saturated=np.array([d.envelope_saturated for d in diags], dtype=bool),
             control_saturated=np.array([d.control_saturated for d in diags], dtype=bool),
         )
@@ -542,3 +637,5 @@ class JSBSimModel(FlightModel):
         """Drop the FDM instances."""
         self.aircraft = []
         self.autopilots = []
+        self.systems = []
+        self._runs = []

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import jsbsim
 
+from atm_dnf.dynamics.jsbsim_autopilot import install_autopilot_system
+
 #: Top-level elements of an ``<fdm_config>`` that talk to the outside world.
 SIDE_EFFECT_ELEMENTS = ("input", "output")
 
@@ -30,7 +32,7 @@ def packaged_root() -> Path:
     return Path(jsbsim.get_default_root_dir())
 
 
-def strip_side_effects(source: Path, destination: Path) -> list[str]:
+def strip_side_effects(source: Path, destination: Path, with_autopilot: bool = False) -> list[str]:
     """Copy an aircraft XML without its top-level ``<input>``/``<output>`` elements.
 
     Parameters
@@ -39,6 +41,8 @@ def strip_side_effects(source: Path, destination: Path) -> list[str]:
         The packaged ``<model>.xml``.
     destination : Path
         Where the cleaned copy is written.
+    with_autopilot : bool
+        Also install the autopilot system (:mod:`atm_dnf.dynamics.jsbsim_autopilot`).
 
     Returns
     -------
@@ -54,6 +58,8 @@ def strip_side_effects(source: Path, destination: Path) -> list[str]:
             removed.append(f"{child.tag} {attrs}".strip())
             root.remove(child)
     destination.parent.mkdir(parents=True, exist_ok=True)
+    if with_autopilot:
+        install_autopilot_system(root, destination.parent)
     tree.write(destination, encoding="utf-8", xml_declaration=True)
     return removed
 
@@ -66,9 +72,13 @@ class PrivateModels:
     parent_dir : Path or None
         Where the temporary folder is created (default: the system temp dir,
         never the working directory).
+    with_autopilot : bool
+        Install the autopilot system into every copy; False: the aircraft as
+        JSBSim ships them (less their side effects).
     """
 
-    def __init__(self, parent_dir: Path | None = None) -> None:
+    def __init__(self, parent_dir: Path | None = None, *, with_autopilot: bool = False) -> None:
+        self.with_autopilot = with_autopilot
         self._tmp = Path(tempfile.mkdtemp(prefix="atm_dnf_jsbsim_", dir=parent_dir))
         self.aircraft_path = self._tmp / "aircraft"
         self.aircraft_path.mkdir()
@@ -104,7 +114,9 @@ class PrivateModels:
         for item in source_dir.iterdir():
             if item.is_file() and item.name != source.name:
                 shutil.copy2(item, target_dir / item.name)
-        self.removed[model] = strip_side_effects(source, target_dir / source.name)
+        self.removed[model] = strip_side_effects(
+            source, target_dir / source.name, self.with_autopilot
+        )
         return target_dir
 
     def close(self) -> None:

@@ -35,6 +35,9 @@ from atm_dnf.scenario.model import (
 )
 
 _TICK_TOLERANCE = 1e-9
+#: JSBSim's frame rate [Hz] (= atm_dnf.dynamics.jsbsim_fdm.JSBSIM_HZ, not imported so that
+#: validating a scenario does not load JSBSim; a test checks they agree).
+JSBSIM_HZ = 120
 """[-] relative tolerance on physics_hz / rate_hz being a whole number."""
 
 _AIRCRAFT_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
@@ -50,6 +53,7 @@ def check_consistency(parsed: Parsed, problems: Problems) -> None:
     if field_value(Scenario, parsed, "agents") is not INVALID and not agents:
         problems.add("agents", "at least one [[agents]] table", "none")
     _check_rates(sim, surv, problems)
+    _check_jsbsim_rates(sim, problems)
     _check_policy(sim, agents, problems)
     _check_agents(world, agents, problems)
     _check_aircraft(agents, problems)
@@ -73,14 +77,12 @@ def _check_rates(sim: Any, surv: Any, problems: Problems) -> None:
     physics_hz = _get(SimulationSettings, sim, "physics_hz")
     if physics_hz is INVALID:
         return
-    model = _get(SimulationSettings, sim, "model")
     mavlink = _get(SurveillanceSettings, surv, "kind") == "mavlink"
-    # A rate is checked where it is used: the autopilot flies JSBSim only, broadcasts
-    # exist with MAVLink surveillance only (so a written-out default never fails).
+    # A rate is checked where it is used: broadcasts exist with MAVLink surveillance
+    # only (so a written-out default never fails). JSBSim's rates are checked below.
     rates: list[tuple[Any, str, str, bool]] = [
         (sim, "planner_hz", "simulation", True),
         (sim, "log_hz", "simulation", True),
-        (sim, "autopilot_hz", "simulation", model == "jsbsim"),
         (surv, "rate_hz", "surveillance", mavlink),
     ]
     intruders = _get(SurveillanceSettings, surv, "intruders")
@@ -101,6 +103,26 @@ def _check_rates(sim: Any, surv: Any, problems: Problems) -> None:
                 f"a rate that divides simulation.physics_hz = {physics_hz} "
                 "(a whole number of physics ticks)",
                 _shown(table, name, rate),
+            )
+
+
+def _check_jsbsim_rates(sim: Any, problems: Problems) -> None:
+    """model = "jsbsim": the simulation tick and the autopilot run on JSBSim's frames.
+
+    Both must divide JSBSim's 120 Hz; they need not divide each other (the model
+    counts autopilot frames from the reset, whatever the steps).
+    """
+    if _get(SimulationSettings, sim, "model") != "jsbsim":
+        return
+    for name in ("physics_hz", "autopilot_hz"):
+        rate = _get(SimulationSettings, sim, name)
+        if rate is INVALID:
+            continue
+        if rate <= 0 or JSBSIM_HZ % rate != 0:
+            problems.add(
+                f"simulation.{name}",
+                f'a divisor of {JSBSIM_HZ} (JSBSim\'s rate) for model = "jsbsim"',
+                _shown(sim, name, rate),
             )
 
 
