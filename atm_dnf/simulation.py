@@ -35,7 +35,7 @@ from atm_dnf.factory import (
     make_planner,
     make_surveillance,
 )
-from atm_dnf.observation import Planner, build_observations
+from atm_dnf.observation import ObservationBuilder, Planner
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import BoolArray, Commands, Envelope, FleetState, FloatArray
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance
@@ -193,71 +193,11 @@ class Simulation:
         n = self.scenario.n_agents
         n_log = self.n_ticks // self.log_every + 1
         buf = _LogBuffers(n_log, n)
-        events: list[RunEvent] = []
-        ids = [a.id for a in self.scenario.agents]
-        guard_count = np.zeros(n, dtype=int)
-        captured_at = np.full(n, np.nan)
+        run = _RunProgress.start(n, [a.id for a in self.scenario.agents])
+        events, ids = run.events, run.ids
         status, reason = "ok", ""
-        commands = Commands.zeros(n)
-        phi = np.full(n, np.nan)
-        v_terms = np.full(n, np.nan)
-        saturated_since_log = np.zeros(n, dtype=bool)
-        guard_since_log = np.zeros(n, dtype=bool)
-        dt = 1.0 / self.physics_hz
         try:
-            initial = initial_fleet_state(self.scenario, self.envelope)
-            state = self.flight_model.reset(initial)
-            self.surveillance.reset(state, 0.0)
-            for tick in range(self.n_ticks + 1):
-                t = tick / self.physics_hz
-                self.surveillance.update(tick, t, state)
-                for ev in self.surveillance.drain_events():
-                    events.append(
-                        RunEvent(ev.t_s, ids[ev.agent] if ev.agent >= 0 else "", ev.kind, ev.detail)
-                    )
-                if tick % self.planner_every == 0:
-                    tracks = self.surveillance.tracks(t)
-                    obs = build_observations(
-                        state,
-                        self.radius_m,
-                        self.goal_m,
-                        self.goal_attitude_rad,
-                        tracks,
-                        self.envelope,
-                    )
-                    out = self.planner.plan(obs)
-                    guard = out.guard_active & state.active
-                    guard_count += guard
-                    guard_since_log |= guard
-                    phi, v_terms = out.phi, out.lyapunov_terms
-                    u, omega = out.u_mps, out.omega_radps
-                    state, u, omega = self._apply_capture(
-                        t, state, u, omega, captured_at, events, ids
-                    )
-                    commands = Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
-                if tick % self.log_every == 0:
-                    buf.store(
-                        tick // self.log_every,
-                        t,
-                        state,
-                        commands,
-                        phi,
-                        v_terms,
-                        saturated_since_log,
-                        guard_since_log,
-                    )
-                    buf.store_diagnostics(tick // self.log_every, self.flight_model.diagnostics())
-                    saturated_since_log[:] = False
-                    guard_since_log[:] = False
-                if tick == self.n_ticks:
-                    break
-                if self.scenario.simulation.stop_when_all_arrived and not np.any(state.active):
-                    events.append(
-                        RunEvent(t, "", "all_left", "every aircraft has left the encounter")
-                    )
-                    break
-                state = self.flight_model.step(commands, dt)
-                saturated_since_log |= self.flight_model.last_saturated
+            self._loop(buf, run)
         except FlightModelFailure as failure:
             status = "failed"
             agent = ids[failure.agent] if 0 <= failure.agent < n else ""
@@ -267,13 +207,13 @@ class Simulation:
         finally:
             self.flight_model.close()
         for i in range(n):
-            if guard_count[i]:
+            if run.guard_count[i]:
                 events.append(
                     RunEvent(
                         float(buf.last_t()),
                         ids[i],
                         "speed_guard",
-                        f"|u| bound hit at {int(guard_count[i])} planner ticks",
+                        f"|u| bound hit at {int(run.guard_count[i])} planner ticks",
                     )
                 )
         link_stats = self.surveillance.statistics()
@@ -281,8 +221,8 @@ class Simulation:
         return RunResult(
             scenario=self.scenario,
             **buf.arrays(),
-            guard_activations=guard_count,
-            captured_at_s=captured_at,
+            guard_activations=run.guard_count,
+            captured_at_s=run.captured_at,
             events=sorted(events, key=lambda e: e.t_s),
             status=status,
             reason=reason,
@@ -292,6 +232,77 @@ class Simulation:
             capture_radius_m=None if self.capture is None else self.capture.radius_m,
             model_diagnostics=buf.diagnostics_arrays(),
         )
+
+    def _loop(self, buf: _LogBuffers, run: _RunProgress) -> None:
+        """The physics ticks: surveillance, planner and log when due, one model step.
+
+        Everything read per tick is bound to a local name first: on a tick with
+        nothing due, the loop costs a surveillance update, two remainders and
+        the flight model's step.
+        """
+        n = self.scenario.n_agents
+        physics_hz, n_ticks = self.physics_hz, self.n_ticks
+        planner_every, log_every = self.planner_every, self.log_every
+        stop_when_all_arrived = self.scenario.simulation.stop_when_all_arrived
+        surveillance, flight_model = self.surveillance, self.flight_model
+        builder = ObservationBuilder(
+            self.radius_m, self.goal_m, self.goal_attitude_rad, self.envelope
+        )
+        commands = Commands.zeros(n)
+        dt = 1.0 / physics_hz
+        events, ids = run.events, run.ids
+        saturated_since_log = run.saturated_since_log
+        state = flight_model.reset(initial_fleet_state(self.scenario, self.envelope))
+        surveillance.reset(state, 0.0)
+        for tick in range(n_ticks + 1):
+            t = tick / physics_hz
+            surveillance.update(tick, t, state)
+            for ev in surveillance.drain_events():
+                events.append(
+                    RunEvent(ev.t_s, ids[ev.agent] if ev.agent >= 0 else "", ev.kind, ev.detail)
+                )
+            if tick % planner_every == 0:
+                state, commands = self._plan_tick(t, state, builder, run)
+            if tick % log_every == 0:
+                buf.store(
+                    tick // log_every,
+                    t,
+                    state,
+                    commands,
+                    run.phi,
+                    run.v_terms,
+                    saturated_since_log,
+                    run.guard_since_log,
+                )
+                buf.store_diagnostics(tick // log_every, flight_model.diagnostics())
+                saturated_since_log.fill(False)
+                run.guard_since_log.fill(False)
+            if tick == n_ticks:
+                break
+            if stop_when_all_arrived and not state.active.any():
+                events.append(RunEvent(t, "", "all_left", "every aircraft has left the encounter"))
+                break
+            state = flight_model.step(commands, dt)
+            saturated_since_log |= flight_model.last_saturated
+
+    def _plan_tick(
+        self, t: float, state: FleetState, builder: ObservationBuilder, run: _RunProgress
+    ) -> tuple[FleetState, Commands]:
+        """One planner tick at ``t`` [s]: observations, plan, capture; the held commands."""
+        truth_tracks = self.surveillance.truth_tracks(t)
+        if truth_tracks is None:
+            obs = builder.from_tracks(state, self.surveillance.tracks(t))
+        else:
+            obs = builder.from_truth(state, truth_tracks.truth, truth_tracks.radius_m)
+        out = self.planner.plan(obs)
+        guard = out.guard_active & state.active
+        run.guard_count += guard
+        run.guard_since_log |= guard
+        run.phi, run.v_terms = out.phi, out.lyapunov_terms
+        state, u, omega = self._apply_capture(
+            t, state, out.u_mps, out.omega_radps, run.captured_at, run.events, run.ids
+        )
+        return state, Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
 
     def _apply_capture(
         self,
@@ -306,9 +317,11 @@ class Simulation:
         """Flyable policy: detect capture, then leave or hold the goal course."""
         if self.capture is None:
             return state, u, omega
-        newly = self.capture.captured(state, self.goal_m, self.goal_attitude_rad) & np.isnan(
-            captured_at
-        )
+        waiting = np.isnan(captured_at)
+        newly = self.capture.captured(state, self.goal_m, self.goal_attitude_rad) & waiting
+        any_new = bool(newly.any())
+        if not any_new and waiting.all():  # nobody captured, now or before
+            return state, u, omega
         for i in np.flatnonzero(newly):
             captured_at[i] = t
             events.append(
@@ -317,18 +330,59 @@ class Simulation:
                 )
             )
         done = ~np.isnan(captured_at)
-        if not np.any(done):
-            return state, u, omega
         hold_u, hold_omega = hold_goal_commands(
             state, self.goal_attitude_rad, self.envelope, self.capture
         )
         u = np.where(done, hold_u, u)
         omega = np.where(done[:, None], hold_omega, omega)
-        if self.capture.after_capture == "leave" and np.any(newly):
+        if self.capture.after_capture == "leave" and any_new:
             active = state.active & ~done
             state = FleetState(state.position_m, state.orientation_rad, state.speed_mps, active)
             self.flight_model.set_active(active)
         return state, u, omega
+
+
+@dataclass
+class _RunProgress:
+    """What a run accumulates besides the log buffers (N aircraft).
+
+    Attributes
+    ----------
+    ids : list of str
+        Agent names in index order.
+    events : list of RunEvent
+    guard_count : ndarray of int, shape (N,)
+        Planner ticks at which the speed guard clipped u.
+    captured_at : ndarray, shape (N,)
+        Capture times [s], NaN until captured.
+    phi, v_terms : ndarray, shape (N,)
+        Phi_i and V_i of the last planner tick (NaN before the first).
+    saturated_since_log, guard_since_log : ndarray of bool, shape (N,)
+        Envelope or guard clipping since the previous log sample.
+    """
+
+    ids: list[str]
+    events: list[RunEvent]
+    guard_count: np.ndarray
+    captured_at: FloatArray
+    phi: FloatArray
+    v_terms: FloatArray
+    saturated_since_log: BoolArray
+    guard_since_log: BoolArray
+
+    @staticmethod
+    def start(n: int, ids: list[str]) -> _RunProgress:
+        """Nothing accumulated yet, for ``n`` aircraft named ``ids``."""
+        return _RunProgress(
+            ids=ids,
+            events=[],
+            guard_count=np.zeros(n, dtype=int),
+            captured_at=np.full(n, np.nan),
+            phi=np.full(n, np.nan),
+            v_terms=np.full(n, np.nan),
+            saturated_since_log=np.zeros(n, dtype=bool),
+            guard_since_log=np.zeros(n, dtype=bool),
+        )
 
 
 class _LogBuffers:
@@ -378,7 +432,7 @@ class _LogBuffers:
         self.u[k] = commands.u_mps
         self.omega[k] = commands.omega_radps
         self.phi[k] = phi
-        self.v[k] = float(np.sum(np.where(state.active, v_terms, 0.0)))
+        self.v[k] = float(np.where(state.active, v_terms, 0.0).sum())
         self.active[k] = state.active
         self.saturated[k] = saturated
         self.guard[k] = guard

@@ -35,7 +35,14 @@ def forward_unit_vector(elevation_rad: FloatArray, azimuth_rad: FloatArray) -> F
     el = np.asarray(elevation_rad, dtype=float)
     az = np.asarray(azimuth_rad, dtype=float)
     ce = np.cos(el)
-    return np.stack([np.cos(az) * ce, np.sin(az) * ce, -np.sin(el)], axis=-1)
+    if el.shape != az.shape:  # broadcasting azimuths: the general (and slower) stack
+        return np.stack([np.cos(az) * ce, np.sin(az) * ce, -np.sin(el)], axis=-1)
+    # Same products as the stack, written into their columns (no temporaries to copy).
+    out = np.empty((*el.shape, 3))
+    np.multiply(np.cos(az), ce, out=out[..., 0])
+    np.multiply(np.sin(az), ce, out=out[..., 1])
+    np.negative(np.sin(el), out=out[..., 2])
+    return out
 
 
 def wrap_angle(angle_rad: FloatArray | float) -> FloatArray:

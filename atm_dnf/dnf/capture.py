@@ -71,8 +71,20 @@ class CaptureRule:
     def captured(
         self, state: FleetState, goal_m: FloatArray, goal_attitude_rad: FloatArray
     ) -> BoolArray:
-        """Which aircraft are inside their capture region now, shape (N,)."""
-        distance = np.linalg.norm(state.position_m - goal_m, axis=1)
+        """Which aircraft are inside their capture region now, shape (N,).
+
+        Parameters
+        ----------
+        state : FleetState
+            Current state, N aircraft.
+        goal_m : ndarray, shape (N, 3)
+            Goals, NED [m].
+        goal_attitude_rad : ndarray, shape (N, 2)
+            Goal (elevation, azimuth) [rad].
+        """
+        offset = state.position_m - goal_m
+        # the Euclidean norm as numpy.linalg.norm(axis=1) computes it, without its checks
+        distance = np.sqrt(np.add.reduce(offset * offset, axis=1))
         heading_error = np.abs(
             wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1])
         )
@@ -91,12 +103,9 @@ def hold_goal_commands(
     """
     k1, k2, k3 = rule.k_phi
     u = envelope.cruise_speed_mps.copy() if envelope is not None else state.speed_mps.copy()
-    omega = np.stack(
-        [
-            -k1 * wrap_angle(state.orientation_rad[:, BANK]),
-            -k2 * (state.orientation_rad[:, ELEVATION] - goal_attitude_rad[:, 0]),
-            -k3 * wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1]),
-        ],
-        axis=1,
-    )
+    angles = state.orientation_rad
+    omega = np.empty((angles.shape[0], 3))
+    omega[:, BANK] = -k1 * wrap_angle(angles[:, BANK])
+    omega[:, ELEVATION] = -k2 * (angles[:, ELEVATION] - goal_attitude_rad[:, 0])
+    omega[:, AZIMUTH] = -k3 * wrap_angle(angles[:, AZIMUTH] - goal_attitude_rad[:, 1])
     return u, omega

@@ -94,6 +94,31 @@ class TrackTable:
         )
 
 
+@dataclass(frozen=True)
+class TruthTracks:
+    """Perfect tracks, given as the truth they copy (ideal surveillance).
+
+    Stands for ``TrackTable.from_truth(truth, radius_m)`` without building the
+    (N, N) table: a caller that needs only each agent's neighbour slots can
+    gather them from ``truth`` directly
+    (:meth:`atm_dnf.observation.ObservationBuilder.from_truth`).
+
+    Attributes
+    ----------
+    truth : FleetState
+        True state of the N aircraft.
+    radius_m : ndarray, shape (N,)
+        Protected radii [m].
+    """
+
+    truth: FleetState
+    radius_m: FloatArray
+
+    def table(self) -> TrackTable:
+        """The track table these tracks stand for, shape (N, N)."""
+        return TrackTable.from_truth(self.truth, self.radius_m)
+
+
 @dataclass
 class LinkStatistics:
     """Message counts of one receiving aircraft (MAVLink surveillance).
@@ -147,6 +172,16 @@ class Surveillance(ABC):
     def tracks(self, t_s: float) -> TrackTable:
         """The track table at time ``t_s`` [s] (dead-reckoned if configured)."""
 
+    def truth_tracks(self, t_s: float) -> TruthTracks | None:
+        """The tracks at ``t_s`` [s] as the truth they copy, if they are perfect.
+
+        A caller may use the result instead of :meth:`tracks` (same tracks,
+        without the (N, N) table). The default, for every surveillance whose
+        tracks are not a plain copy of the truth, or whose :meth:`tracks` has
+        side effects (statistics, events), is None: call :meth:`tracks`.
+        """
+        return None
+
     def statistics(self) -> list[LinkStatistics]:
         """Per-aircraft message statistics; empty for ``ideal``."""
         return []
@@ -182,6 +217,15 @@ class IdealSurveillance(Surveillance):
         if self._truth is None:
             raise RuntimeError("IdealSurveillance.reset() must be called first")
         return TrackTable.from_truth(self._truth, self.radius_m)
+
+    def truth_tracks(self, t_s: float) -> TruthTracks | None:
+        """The truth of the last update with the radii (None if a subclass
+        replaces :meth:`tracks`, whose table may then differ from the truth)."""
+        if type(self).tracks is not IdealSurveillance.tracks:
+            return None
+        if self._truth is None:
+            raise RuntimeError("IdealSurveillance.reset() must be called first")
+        return TruthTracks(self._truth, self.radius_m)
 
     def describe(self) -> dict[str, Any]:
         """Settings for the run manifest."""

@@ -1,0 +1,213 @@
+"""The simulation loop's fast paths give the same bits as the plain formulas they replace."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from atm_dnf.dnf.capture import CaptureRule, hold_goal_commands
+from atm_dnf.observation import Observation, ObservationBuilder, build_observations
+from atm_dnf.state import AZIMUTH, Envelope, FleetState, forward_unit_vector, wrap_angle
+from atm_dnf.surveillance.tracks import IdealSurveillance, TrackTable, TruthTracks
+
+FIELDS = [
+    "position_m",
+    "orientation_rad",
+    "speed_mps",
+    "radius_m",
+    "goal_m",
+    "goal_attitude_rad",
+    "nbr_position_m",
+    "nbr_orientation_rad",
+    "nbr_speed_mps",
+    "nbr_radius_m",
+    "nbr_valid",
+    "min_speed_mps",
+    "max_speed_mps",
+]
+
+
+def _fleet(rng: np.random.Generator, n: int, inactive: tuple[int, ...] = ()) -> FleetState:
+    active = np.ones(n, dtype=bool)
+    active[list(inactive)] = False
+    return FleetState(
+        rng.normal(size=(n, 3)) * 100.0,
+        rng.normal(size=(n, 3)),
+        rng.uniform(20.0, 60.0, size=n),
+        active,
+    )
+
+
+def _envelope(n: int) -> Envelope:
+    one = np.ones(n)
+    return Envelope(20 * one, 50 * one, 60 * one, one, one, one, one, one, one)
+
+
+def _reference_observations(
+    own: FleetState,
+    radius: np.ndarray,
+    goal: np.ndarray,
+    goal_att: np.ndarray,
+    tracks: TrackTable,
+    envelope: Envelope | None,
+) -> Observation:
+    """build_observations as first written: fancy indexing of the track table."""
+    n = own.n_agents
+    others = np.broadcast_to(np.arange(n), (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1)
+    if tracks.n_tracks > n:
+        extra = np.broadcast_to(np.arange(n, tracks.n_tracks), (n, tracks.n_tracks - n))
+        others = np.concatenate([others, extra], axis=1)
+    rows = np.arange(n)[:, None]
+    return Observation(
+        own.position_m,
+        own.orientation_rad,
+        own.speed_mps,
+        np.asarray(radius, dtype=float),
+        np.asarray(goal, dtype=float),
+        np.asarray(goal_att, dtype=float),
+        tracks.position_m[rows, others],
+        tracks.orientation_rad[rows, others],
+        tracks.speed_mps[rows, others],
+        tracks.radius_m[rows, others],
+        tracks.valid[rows, others] & own.active[:, None],
+        np.full(n, np.nan) if envelope is None else envelope.min_speed_mps,
+        np.full(n, np.nan) if envelope is None else envelope.max_speed_mps,
+    )
+
+
+def _assert_same(a: Observation, b: Observation) -> None:
+    for name in FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape and x.dtype == y.dtype, name
+        assert np.array_equal(x, y, equal_nan=x.dtype != bool), name
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 9])
+@pytest.mark.parametrize("with_envelope", [False, True])
+def test_builder_from_truth_equals_the_track_table_path(n: int, with_envelope: bool) -> None:
+    rng = np.random.default_rng(n)
+    state = _fleet(rng, n, inactive=(0,) if n > 2 else ())
+    radius = rng.uniform(1.0, 5.0, size=n)
+    goal, goal_att = rng.normal(size=(n, 3)), rng.normal(size=(n, 2))
+    envelope = _envelope(n) if with_envelope else None
+    builder = ObservationBuilder(radius, goal, goal_att, envelope)
+    expected = _reference_observations(
+        state, radius, goal, goal_att, TrackTable.from_truth(state, radius), envelope
+    )
+    for _ in range(2):  # the second call uses the cached slots
+        _assert_same(builder.from_truth(state, state, radius), expected)
+    _assert_same(
+        build_observations(
+            state, radius, goal, goal_att, TrackTable.from_truth(state, radius), envelope
+        ),
+        expected,
+    )
+
+
+def test_builder_from_truth_with_other_receivers_flags() -> None:
+    rng = np.random.default_rng(5)
+    truth = _fleet(rng, 5, inactive=(1,))
+    own = replace(truth, active=np.array([True, True, False, True, True]))
+    radius = np.full(5, 2.0)
+    goal, goal_att = np.zeros((5, 3)), np.zeros((5, 2))
+    expected = _reference_observations(
+        own, radius, goal, goal_att, TrackTable.from_truth(truth, radius), None
+    )
+    _assert_same(
+        ObservationBuilder(radius, goal, goal_att).from_truth(own, truth, radius), expected
+    )
+
+
+@pytest.mark.parametrize("n, extra", [(1, 2), (3, 0), (4, 1), (6, 3)])
+def test_builder_from_tracks_equals_fancy_indexing(n: int, extra: int) -> None:
+    rng = np.random.default_rng(10 * n + extra)
+    m = n + extra
+    own = _fleet(rng, n, inactive=(n - 1,) if n > 1 else ())
+    tracks = TrackTable(
+        rng.normal(size=(n, m, 3)),
+        rng.normal(size=(n, m, 3)),
+        rng.normal(size=(n, m)),
+        rng.uniform(1.0, 3.0, size=(n, m)),
+        rng.uniform(0.0, 2.0, size=(n, m)),
+        rng.uniform(size=(n, m)) < 0.7,
+    )
+    radius, goal, goal_att = np.ones(n), rng.normal(size=(n, 3)), rng.normal(size=(n, 2))
+    builder = ObservationBuilder(radius, goal, goal_att)
+    expected = _reference_observations(own, radius, goal, goal_att, tracks, None)
+    _assert_same(builder.from_tracks(own, tracks), expected)
+    _assert_same(builder.from_tracks(own, tracks), expected)
+
+
+def test_ideal_surveillance_truth_tracks_stand_for_its_table() -> None:
+    rng = np.random.default_rng(2)
+    state = _fleet(rng, 4, inactive=(2,))
+    radius = np.array([1.0, 2.0, 3.0, 4.0])
+    sv = IdealSurveillance(radius)
+    sv.reset(state, 0.0)
+    sv.update(1, 0.1, state)
+    perfect = sv.truth_tracks(0.1)
+    assert isinstance(perfect, TruthTracks) and perfect.truth is state
+    table, direct = perfect.table(), sv.tracks(0.1)
+    for name in ["position_m", "orientation_rad", "speed_mps", "radius_m", "age_s", "valid"]:
+        assert np.array_equal(getattr(table, name), getattr(direct, name)), name
+
+
+def test_truth_tracks_are_off_when_tracks_is_replaced() -> None:
+    class Blurred(IdealSurveillance):
+        def tracks(self, t_s: float) -> TrackTable:
+            table = super().tracks(t_s)
+            return replace(table, position_m=table.position_m + 1.0)
+
+    sv = Blurred(np.ones(2))
+    sv.reset(_fleet(np.random.default_rng(0), 2), 0.0)
+    assert sv.truth_tracks(0.0) is None
+
+
+def test_ideal_surveillance_truth_tracks_before_reset_raises() -> None:
+    with pytest.raises(RuntimeError):
+        IdealSurveillance(np.ones(2)).truth_tracks(0.0)
+
+
+@pytest.mark.parametrize("shape", [(), (1,), (4,), (5, 3), (64, 63)])
+def test_forward_unit_vector_equals_the_stacked_formula(shape: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(len(shape))
+    el, az = rng.normal(size=shape), rng.normal(size=shape) * 3.0
+    ce = np.cos(el)
+    expected = np.stack([np.cos(az) * ce, np.sin(az) * ce, -np.sin(el)], axis=-1)
+    got = forward_unit_vector(el, az)
+    assert got.shape == expected.shape and np.array_equal(got, expected)
+    assert got.flags.c_contiguous
+
+
+def test_forward_unit_vector_keeps_scalar_azimuth_broadcasting() -> None:
+    el = np.array([0.1, 0.2, 0.3])
+    got = forward_unit_vector(el, 0.5)
+    expected = np.stack([np.cos(0.5) * np.cos(el), np.sin(0.5) * np.cos(el), -np.sin(el)], -1)
+    assert np.array_equal(got, expected)
+
+
+def test_capture_check_and_hold_equal_the_plain_formulas() -> None:
+    rng = np.random.default_rng(7)
+    n = 6
+    state = _fleet(rng, n)
+    goal = state.position_m + rng.normal(size=(n, 3)) * 3.0
+    goal_att = rng.normal(size=(n, 2))
+    rule = CaptureRule(np.full(n, 4.0), 0.8, "leave", (2.0, 1.5, 0.5))
+    distance = np.linalg.norm(state.position_m - goal, axis=1)
+    heading = np.abs(wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_att[:, 1]))
+    expected = (distance <= rule.radius_m) & (heading <= rule.heading_tol_rad)
+    assert np.array_equal(rule.captured(state, goal, goal_att), expected)
+    u, omega = hold_goal_commands(state, goal_att, _envelope(n), rule)
+    o = state.orientation_rad
+    expected_omega = np.stack(
+        [
+            -2.0 * wrap_angle(o[:, 0]),
+            -1.5 * (o[:, 1] - goal_att[:, 0]),
+            -0.5 * wrap_angle(o[:, 2] - goal_att[:, 1]),
+        ],
+        axis=1,
+    )
+    assert np.array_equal(omega, expected_omega)
+    assert np.array_equal(u, np.full(n, 50.0))
