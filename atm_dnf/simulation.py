@@ -10,7 +10,10 @@ Each physics tick:
 1. ``surveillance.update`` sees the truth (it broadcasts when due);
 2. on planner ticks each aircraft's Observation (own state, own goal, its
    track row) goes through the planner; commands are held until the next
-   planner tick; captured aircraft (flyable policy) leave or fly on;
+   planner tick; captured aircraft (flyable policy) leave or fly on. Ideal
+   surveillance hands over the truth its tracks copy
+   (:meth:`~atm_dnf.surveillance.tracks.Surveillance.truth_tracks`), and the
+   neighbour slots are gathered from it without the (N, N) track table;
 3. on log ticks the state, commands, Phi_i and V are stored in preallocated
    buffers;
 4. the flight model advances one physics step.
@@ -299,34 +302,30 @@ class Simulation:
         run.guard_count += guard
         run.guard_since_log |= guard
         run.phi, run.v_terms = out.phi, out.lyapunov_terms
-        state, u, omega = self._apply_capture(
-            t, state, out.u_mps, out.omega_radps, run.captured_at, run.events, run.ids
-        )
+        state, u, omega = self._apply_capture(t, state, out.u_mps, out.omega_radps, run)
         return state, Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
 
     def _apply_capture(
-        self,
-        t: float,
-        state: FleetState,
-        u: FloatArray,
-        omega: FloatArray,
-        captured_at: FloatArray,
-        events: list[RunEvent],
-        ids: list[str],
+        self, t: float, state: FleetState, u: FloatArray, omega: FloatArray, run: _RunProgress
     ) -> tuple[FleetState, FloatArray, FloatArray]:
         """Flyable policy: detect capture, then leave or hold the goal course."""
         if self.capture is None:
             return state, u, omega
-        waiting = np.isnan(captured_at)
-        newly = self.capture.captured(state, self.goal_m, self.goal_attitude_rad) & waiting
-        any_new = bool(newly.any())
-        if not any_new and waiting.all():  # nobody captured, now or before
+        inside = self.capture.captured(state, self.goal_m, self.goal_attitude_rad)
+        if run.n_captured == 0 and not inside.any():  # nobody captured, now or before
             return state, u, omega
+        captured_at = run.captured_at
+        newly = inside & np.isnan(captured_at)
+        any_new = bool(newly.any())
         for i in np.flatnonzero(newly):
             captured_at[i] = t
-            events.append(
+            run.n_captured += 1
+            run.events.append(
                 RunEvent(
-                    t, ids[i], "captured", f"within {self.capture.radius_m[i]:.1f} m of its goal"
+                    t,
+                    run.ids[i],
+                    "captured",
+                    f"within {self.capture.radius_m[i]:.1f} m of its goal",
                 )
             )
         done = ~np.isnan(captured_at)
@@ -359,6 +358,8 @@ class _RunProgress:
         Phi_i and V_i of the last planner tick (NaN before the first).
     saturated_since_log, guard_since_log : ndarray of bool, shape (N,)
         Envelope or guard clipping since the previous log sample.
+    n_captured : int
+        Aircraft captured so far (the finite entries of ``captured_at``).
     """
 
     ids: list[str]
@@ -369,6 +370,7 @@ class _RunProgress:
     v_terms: FloatArray
     saturated_since_log: BoolArray
     guard_since_log: BoolArray
+    n_captured: int = 0
 
     @staticmethod
     def start(n: int, ids: list[str]) -> _RunProgress:

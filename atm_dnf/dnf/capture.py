@@ -85,10 +85,13 @@ class CaptureRule:
         offset = state.position_m - goal_m
         # the Euclidean norm as numpy.linalg.norm(axis=1) computes it, without its checks
         distance = np.sqrt(np.add.reduce(offset * offset, axis=1))
+        near = distance <= self.radius_m
+        if not near.any():  # the usual case: nobody near a goal, no heading to check
+            return near
         heading_error = np.abs(
             wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1])
         )
-        return (distance <= self.radius_m) & (heading_error <= self.heading_tol_rad)
+        return near & (heading_error <= self.heading_tol_rad)
 
 
 def hold_goal_commands(
