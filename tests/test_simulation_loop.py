@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from atm_dnf.dnf.capture import CaptureRule, hold_goal_commands
+from atm_dnf.dynamics.kinematic import KinematicModel
 from atm_dnf.observation import Observation, ObservationBuilder, build_observations
-from atm_dnf.state import AZIMUTH, Envelope, FleetState, forward_unit_vector, wrap_angle
+from atm_dnf.state import AZIMUTH, Commands, Envelope, FleetState, forward_unit_vector, wrap_angle
 from atm_dnf.surveillance.tracks import IdealSurveillance, TrackTable, TruthTracks
 
 FIELDS = [
@@ -211,3 +212,34 @@ def test_capture_check_and_hold_equal_the_plain_formulas() -> None:
     )
     assert np.array_equal(omega, expected_omega)
     assert np.array_equal(u, np.full(n, 50.0))
+
+
+def _reference_kinematic_step(state: FleetState, u_cmd: np.ndarray, w_cmd: np.ndarray, dt: float):
+    """KinematicModel._advance as first written: three J evaluations, one per node."""
+    u = np.where(state.active, u_cmd, 0.0)
+    omega = np.where(state.active[:, None], w_cmd, 0.0)
+    a0 = state.orientation_rad
+    am = a0 + 0.5 * dt * omega
+    a1 = a0 + dt * omega
+    j0 = forward_unit_vector(a0[:, 1], a0[:, 2])
+    jm = forward_unit_vector(am[:, 1], am[:, 2])
+    j1 = forward_unit_vector(a1[:, 1], a1[:, 2])
+    position = state.position_m + (dt / 6.0) * u[:, None] * (j0 + 4.0 * jm + j1)
+    orientation = a1.copy()
+    orientation[:, 2] = wrap_angle(orientation[:, 2])
+    orientation[:, 0] = wrap_angle(orientation[:, 0])
+    return position, orientation, u
+
+
+@pytest.mark.parametrize("n", [1, 4, 33])
+def test_kinematic_step_equals_the_three_node_formula(n: int) -> None:
+    rng = np.random.default_rng(100 + n)
+    model = KinematicModel(n)
+    state = model.reset(_fleet(rng, n, inactive=(0,) if n > 1 else ()))
+    for _ in range(50):
+        u, w = rng.uniform(-2.0, 60.0, size=n), rng.normal(size=(n, 3))
+        position, orientation, speed = _reference_kinematic_step(state, u, w, 0.01)
+        state = model.step(Commands(u, w), 0.01)
+        assert np.array_equal(state.position_m, position)
+        assert np.array_equal(state.orientation_rad, orientation)
+        assert np.array_equal(state.speed_mps, speed)

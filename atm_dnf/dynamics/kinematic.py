@@ -17,7 +17,15 @@ from __future__ import annotations
 import numpy as np
 
 from atm_dnf.dynamics.base import FlightModel
-from atm_dnf.state import AZIMUTH, ELEVATION, Commands, FleetState, forward_unit_vector, wrap_angle
+from atm_dnf.state import (
+    AZIMUTH,
+    ELEVATION,
+    Commands,
+    FleetState,
+    FloatArray,
+    forward_unit_vector,
+    wrap_angle,
+)
 
 
 class KinematicModel(FlightModel):
@@ -39,16 +47,36 @@ class KinematicModel(FlightModel):
         angles0 = state.orientation_rad
         angles_mid = angles0 + 0.5 * dt_s * omega
         angles1 = angles0 + dt_s * omega
-        j0 = forward_unit_vector(angles0[:, ELEVATION], angles0[:, AZIMUTH])
-        jm = forward_unit_vector(angles_mid[:, ELEVATION], angles_mid[:, AZIMUTH])
-        j1 = forward_unit_vector(angles1[:, ELEVATION], angles1[:, AZIMUTH])
+        j0, jm, j1 = _forward_unit_vectors((angles0, angles_mid, angles1))
         displacement = (dt_s / 6.0) * u[:, None] * (j0 + 4.0 * jm + j1)
-        orientation = angles1.copy()
+        orientation = angles1  # a new array: wrapped in place
         orientation[:, AZIMUTH] = wrap_angle(orientation[:, AZIMUTH])
         orientation[:, 0] = wrap_angle(orientation[:, 0])
         return FleetState(
             position_m=state.position_m + displacement,
             orientation_rad=orientation,
-            speed_mps=u.astype(float),
+            speed_mps=u.astype(float, copy=False),  # np.where made a new array
             active=state.active.copy(),
         )
+
+
+def _forward_unit_vectors(angles: tuple[FloatArray, ...]) -> FloatArray:
+    """J(n_2) at several attitudes in one call (elementwise, so the same bits).
+
+    Parameters
+    ----------
+    angles : tuple of S ndarrays, shape (N, 3)
+        (bank, elevation, azimuth) [rad].
+
+    Returns
+    -------
+    ndarray, shape (S, N, 3)
+        Row s is ``forward_unit_vector`` of ``angles[s]``.
+    """
+    n = angles[0].shape[0]
+    elevation = np.empty((len(angles), n))
+    azimuth = np.empty((len(angles), n))
+    for k, a in enumerate(angles):
+        elevation[k] = a[:, ELEVATION]
+        azimuth[k] = a[:, AZIMUTH]
+    return forward_unit_vector(elevation, azimuth)
