@@ -83,14 +83,14 @@ def bare_run(scenario: Scenario) -> float:
     The aircraft are loaded as JSBSim ships them (the Python-autopilot backend
     installs no autopilot system) and nothing but ``run()`` is called.
     """
-    start = time.perf_counter()
+    start = time.process_time()
     model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend="python")
     model.reset(initial_fleet_state(scenario, make_envelope(scenario)))
     runs = [ac.run for ac in model.aircraft]
     for _ in range(round(scenario.simulation.duration_s * 120)):
         for run in runs:
             run()
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 class _Timed:
@@ -101,11 +101,11 @@ class _Timed:
         self.seconds = 0.0
 
     def __call__(self, *args, **kwargs):  # type: ignore[no-untyped-def]
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             return self.fn(*args, **kwargs)
         finally:
-            self.seconds += time.perf_counter() - start
+            self.seconds += time.process_time() - start
 
 
 class _PlannerProxy:
@@ -117,7 +117,7 @@ class _PlannerProxy:
 
 def coupled_run(scenario: Scenario, backend: str = "jsbsim") -> tuple[float, float, float, str]:
     """Full Simulation with the autopilot ``backend``; (wall, planner, flight model [s], status)."""
-    start = time.perf_counter()
+    start = time.process_time()
     planner = make_planner(scenario)
     plan = _Timed(planner.plan)
     model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend=backend)
@@ -125,7 +125,7 @@ def coupled_run(scenario: Scenario, backend: str = "jsbsim") -> tuple[float, flo
     step = _Timed(sim.flight_model.step)
     sim.flight_model.step = step  # type: ignore[method-assign]
     result = sim.run()
-    return time.perf_counter() - start, plan.seconds, step.seconds, result.status
+    return time.process_time() - start, plan.seconds, step.seconds, result.status
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -90,6 +90,9 @@ class SystemSnapshot:
         References and bank command.
     envelope_saturated, control_saturated : bool
         As :class:`autopilot.autopilot.AutopilotDiagnostics`.
+    cross_track_m, height_error_m : float
+        Always 0 (the system has no position feedback); there for the same
+        fields as the Python autopilot's diagnostics.
     """
 
     elevator: float
@@ -102,6 +105,8 @@ class SystemSnapshot:
     bank_cmd_rad: float
     envelope_saturated: bool
     control_saturated: bool
+    cross_track_m: float = 0.0
+    height_error_m: float = 0.0
 
 
 def _parameters(

@@ -439,28 +439,27 @@ class JSBSimModel(FlightModel):
         if not np.all(finite):
             bad = int(np.flatnonzero(~finite)[0])
             raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
-        u = commands.u_mps.copy()
-        w = commands.omega_radps.copy()
+        u_in, w_in = commands.u_mps, commands.omega_radps
+        el_in, az_in = w_in[:, ELEVATION], w_in[:, AZIMUTH]
+        w = np.zeros((n, 3))  # bank rate not flown: bank follows the turn rate
         env = self.envelope
         if env is not None:
-            u = np.clip(u, env.min_speed_mps, env.max_speed_mps)
-            w[:, ELEVATION] = np.clip(
-                w[:, ELEVATION], -env.max_elevation_rate_radps, env.max_elevation_rate_radps
-            )
-            w[:, AZIMUTH] = np.clip(
-                w[:, AZIMUTH], -env.max_turn_rate_radps, env.max_turn_rate_radps
-            )
-            w[:, BANK] = 0.0  # not flown: bank follows the turn rate
-            changed = (u != commands.u_mps) | (
-                w[:, ELEVATION] != commands.omega_radps[:, ELEVATION]
-            )
-            self._held_saturated = changed | (w[:, AZIMUTH] != commands.omega_radps[:, AZIMUTH])
+            # np.minimum/np.maximum: np.clip costs several times more on short arrays
+            lim_el, lim_az = env.max_elevation_rate_radps, env.max_turn_rate_radps
+            u = np.minimum(np.maximum(u_in, env.min_speed_mps), env.max_speed_mps)
+            el = np.minimum(np.maximum(el_in, -lim_el), lim_el)
+            az = np.minimum(np.maximum(az_in, -lim_az), lim_az)
+            self._held_saturated = (u != u_in) | (el != el_in) | (az != az_in)
         else:
+            u, el, az = u_in.copy(), el_in, az_in
+            w[:, BANK] = w_in[:, BANK]
             self._held_saturated = np.zeros(n, dtype=bool)
+        w[:, ELEVATION] = el
+        w[:, AZIMUTH] = az
         self._held = commands
         self._saturation_stale = True
         self._held_clipped = Commands(u, w)
-        u_l, el_l, az_l = u.tolist(), w[:, ELEVATION].tolist(), w[:, AZIMUTH].tolist()
+        u_l, el_l, az_l = u.tolist(), el.tolist(), az.tolist()
         if self.systems:
             for i, system in enumerate(self.systems):
                 system.set_targets(u_l[i], el_l[i], az_l[i])
@@ -621,17 +620,18 @@ class JSBSimModel(FlightModel):
             elevation_ref_rad=np.array([d.gamma_ref_rad for d in diags]),
             azimuth_ref_rad=np.array([d.course_ref_rad for d in diags]),
             bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
-            cross_track_m=np.array([getattr(d, "cross_track_m", 0.0) for d in diags]),
-            height_error_m=np.array([getattr(d, "height_error_m", 0.0) for d in diags]),
+            cross_track_m=np.array([d.cross_track_m for d in diags]),
+            height_error_m=np.array([d.height_error_m for d in diags]),
             envelope_saturated=np.array([d.envelope_saturated for d in diags], dtype=bool),
             control_saturated=np.array([d.control_saturated for d in diags], dtype=bool),
         )
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """Per-aircraft tracking diagnostics of the last step, unit-named columns of shape (N,)."""
-        if self.last_tracking is None:
+        tracking = self.last_tracking
+        if tracking is None:
             raise RuntimeError("JSBSimModel.reset() must be called before use")
-        return self.last_tracking.as_columns()
+        return tracking.as_columns()
 
     def close(self) -> None:
         """Drop the FDM instances."""
