@@ -185,6 +185,14 @@ _SNAPSHOT_PROPERTIES = (
     "atm-ap/ref/course-rad",
     "atm-ap/bank-cmd-rad",
 )
+#: What :meth:`AutopilotSystem.tracking_row` reads, in its order.
+_TRACKING_PROPERTIES = (
+    "atm-ap/ref/speed-mps",
+    "atm-ap/ref/gamma-rad",
+    "atm-ap/ref/course-rad",
+    "atm-ap/bank-cmd-rad",
+)
+_FLAG_PROPERTIES = ("atm-ap/diag/envelope-saturated", "atm-ap/diag/control-saturated")
 _TARGET_PROPERTIES = (
     "atm-ap/target/speed-mps",
     "atm-ap/target/gamma-rate-radps",
@@ -217,6 +225,9 @@ class AutopilotSystem:
         self._envelope_flag = self._node("atm-ap/diag/envelope-saturated").get_double_value
         self._control_flag = self._node("atm-ap/diag/control-saturated").get_double_value
         self._non_finite_flag = self._node("atm-ap/diag/non-finite").get_double_value
+        self._tracking = [
+            self._node(p).get_double_value for p in (*_TRACKING_PROPERTIES, *_FLAG_PROPERTIES)
+        ]
 
     def _node(self, path: str) -> jsbsim.FGPropertyNode:
         node = self._pm.get_node(path)
@@ -288,6 +299,11 @@ class AutopilotSystem:
     def envelope_saturated(self) -> bool:
         """The last update's envelope-saturation flag."""
         return self._envelope_flag() != 0.0
+
+    def tracking_row(self) -> list[float]:
+        """(speed ref [m/s], flight-path ref, course ref, bank command [rad], envelope
+        flag, control flag [0/1]) of the last update: the per-log-tick read."""
+        return [f() for f in self._tracking]
 
     def snapshot(self) -> SystemSnapshot:
         """Everything the last update computed."""

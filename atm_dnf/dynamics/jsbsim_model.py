@@ -54,7 +54,7 @@ import numpy as np
 
 from atm_dnf.aircraft_profiles import AircraftProfile, profiles_for_agents
 from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
-from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem, SystemSnapshot
+from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem
 from atm_dnf.dynamics.jsbsim_fdm import (
     JSBSIM_HZ,
     JSBSimAircraft,
@@ -78,7 +78,6 @@ from atm_dnf.state import (
     check_shape,
 )
 from autopilot import AirframeState, Autopilot, AutopilotGains, Targets, TrimPoint
-from autopilot.autopilot import AutopilotDiagnostics
 
 #: Values of ``autopilot_backend``.
 AUTOPILOT_BACKENDS = ("jsbsim", "python")
@@ -435,8 +434,8 @@ class JSBSimModel(FlightModel):
         n = self.n_agents
         check_shape("commands.u_mps", commands.u_mps, (n,))
         check_shape("commands.omega_radps", commands.omega_radps, (n, 3))
-        finite = np.isfinite(commands.u_mps) & np.all(np.isfinite(commands.omega_radps), axis=1)
-        if not np.all(finite):
+        if not (np.isfinite(commands.u_mps).all() and np.isfinite(commands.omega_radps).all()):
+            finite = np.isfinite(commands.u_mps) & np.isfinite(commands.omega_radps).all(axis=1)
             bad = int(np.flatnonzero(~finite)[0])
             raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
         u_in, w_in = commands.u_mps, commands.omega_radps
@@ -607,11 +606,24 @@ class JSBSimModel(FlightModel):
         if not (self.autopilots or self.systems) or self._tracking_commands is None:
             return None
         commands = self._tracking_commands
-        diags: Sequence[AutopilotDiagnostics | SystemSnapshot] = (
-            [s.snapshot() for s in self.systems]
-            if self.systems
-            else [ap.diagnostics for ap in self.autopilots]
-        )
+        if self.systems:
+            # One read per property and one array: this runs at every log tick.
+            rows = np.array([s.tracking_row() for s in self.systems])
+            zeros = np.zeros(self.n_agents)
+            return TrackingDiagnostics(
+                speed_cmd_mps=commands.u_mps.copy(),
+                elevation_rate_cmd_radps=commands.omega_radps[:, ELEVATION].copy(),
+                azimuth_rate_cmd_radps=commands.omega_radps[:, AZIMUTH].copy(),
+                speed_ref_mps=rows[:, 0],
+                elevation_ref_rad=rows[:, 1],
+                azimuth_ref_rad=rows[:, 2],
+                bank_cmd_rad=rows[:, 3],
+                cross_track_m=zeros,  # no position feedback in the system
+                height_error_m=zeros.copy(),
+                envelope_saturated=rows[:, 4] != 0.0,
+                control_saturated=rows[:, 5] != 0.0,
+            )
+        diags = [ap.diagnostics for ap in self.autopilots]
         return TrackingDiagnostics(
             speed_cmd_mps=commands.u_mps.copy(),
             elevation_rate_cmd_radps=commands.omega_radps[:, ELEVATION].copy(),
