@@ -5,6 +5,9 @@
    planner at every physics step), to show the growth with N.
 3. The vectorised planner against a per-agent Python loop over the same
    Observation (``planner.plan(obs.select(i))`` for each i), same run, N = 64.
+4. One ``plan()`` call for N = 4 (each agent sees 3 neighbours), the per-tick
+   cost that matters for the 6-DOF runs, against the same loop and against the
+   figure measured before the planner was slimmed down (``PLAN_N4_BEFORE_US``).
 
 Run: ``.venv/bin/python benchmarks/bench_planner.py [--quick]``. Numbers are
 medians of repeats; the ratios are what the README quotes.
@@ -29,6 +32,10 @@ from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.simulation import Simulation, initial_fleet_state
 from atm_dnf.surveillance.tracks import TrackTable
 from benchmarks.scenes import sphere_swap
+
+# [us] one plan() call, N = 4, at commit 7b2ebc4 (before potential_terms), measured
+# with this script on the machine of the change (old and new timed alternately).
+PLAN_N4_BEFORE_US = 560.0
 
 
 def median_time(fn, repeats: int) -> float:
@@ -87,6 +94,12 @@ def main() -> None:
             f"| N = {n}: simulated steps per second (planner every step) | {sps:,.0f} "
             f"({sps / base:.2f} x N=4) |"
         )
+    vec4, loop4 = vectorised_vs_loop(4, 200 if args.quick else 2000)
+    print(
+        f"| plan() per call, N=4 | {vec4 * 1e6:.0f} us (was {PLAN_N4_BEFORE_US:.0f} us: "
+        f"{PLAN_N4_BEFORE_US / (vec4 * 1e6):.1f} x; per-agent loop {loop4 * 1e6:.0f} us, "
+        f"{loop4 / vec4:.1f} x) |"
+    )
     vec, loop = vectorised_vs_loop(64, repeats)
     print(f"| N = 64: one planner tick, vectorised | {vec * 1e3:.2f} ms |")
     print(f"| N = 64: one planner tick, per-agent loop | {loop * 1e3:.2f} ms |")

@@ -113,7 +113,7 @@ def saturate(beta: FloatArray, beta_s: FloatArray) -> tuple[FloatArray, FloatArr
     return 1.0 - one_minus**3, 3.0 * one_minus**2 / beta_s
 
 
-def product_form(b: FloatArray, valid: BoolArray) -> CollisionValue:
+def product_form(b: FloatArray, valid: BoolArray, n_valid: int | None = None) -> CollisionValue:
     """Product form G_i = prod_j b_ij over valid neighbours.
 
     Parameters
@@ -121,11 +121,20 @@ def product_form(b: FloatArray, valid: BoolArray) -> CollisionValue:
     b : ndarray, shape (..., K)
         Proximities (after the sensing transform); any leading shape.
     valid : ndarray of bool, shape (..., K) (broadcast against ``b``)
+    n_valid : int, optional
+        ``count_nonzero(valid)`` if known. When every valid slot is clear
+        (b > 0), there is then no contact without a second pass.
     """
-    contact = np.any(valid & (b <= 0.0), axis=-1)
     usable = valid & (b > 0.0)
+    n_usable = np.count_nonzero(usable)
+    if n_valid is not None and n_usable * valid.size == n_valid * usable.size:
+        contact = np.zeros(b.shape[:-1], dtype=bool)
+    else:
+        contact = np.any(valid & (b <= 0.0), axis=-1)
+    if n_usable == usable.size:  # every slot valid and clear: safe = b
+        return CollisionValue(np.add.reduce(np.log(b), axis=-1), 1.0 / b, contact)
     safe = np.where(usable, b, 1.0)
-    return CollisionValue(np.log(safe).sum(axis=-1), usable / safe, contact)
+    return CollisionValue(np.add.reduce(np.log(safe), axis=-1), usable / safe, contact)
 
 
 @dataclass(frozen=True)

@@ -86,7 +86,8 @@ class ControlOutput:
     u : (M,) [workspace radii / s]; omega : (M, 3) [rad/s];
     phi : (M,); phi_hat : (M, 3) smoothed references [rad];
     lyapunov_terms : (M,) V_i of eq. (6); guard_active : (M,) bool;
-    p_along_gradient : (M,) P_i; contact : (M,) bool.
+    p_along_gradient : (M,) P_i; contact : (M,) bool;
+    reference_rate : (M, 2) d/dt of the (elevation, azimuth) references [rad/s].
     """
 
     u: FloatArray
@@ -97,6 +98,7 @@ class ControlOutput:
     guard_active: BoolArray
     p_along_gradient: FloatArray
     contact: BoolArray
+    reference_rate: FloatArray
 
 
 def sgn(x: FloatArray) -> FloatArray:
@@ -155,7 +157,7 @@ def reference_angles(
     return blend_angle(phi_nh, goal_angles, rho, eps)
 
 
-def _unit_vectors(elevation: FloatArray, azimuth: FloatArray) -> tuple[FloatArray, FloatArray]:
+def unit_vectors(elevation: FloatArray, azimuth: FloatArray) -> tuple[FloatArray, FloatArray]:
     """J(n_2) of :func:`atm_dnf.state.forward_unit_vector` (same values) and cos(elevation).
 
     Returns
@@ -197,8 +199,8 @@ def dnf_commands(
         into a high-gain loop that a lagging 6-DOF aircraft cannot follow.
     """
     angles = x.angles
-    goal_dir, _ = _unit_vectors(x.goal_angles[:, 0], x.goal_angles[:, 1])
-    own_dir, cos_el = _unit_vectors(angles[:, 1], angles[:, 2])
+    goal_dir, _ = unit_vectors(x.goal_angles[:, 0], x.goal_angles[:, 1])
+    own_dir, cos_el = unit_vectors(angles[:, 1], angles[:, 2])
     ctx = potential_context(x.r, x.q_goal, goal_dir, x.r_nbr, x.valid, potential)
     pot = potential_terms(x.q, x.q_nbr, ctx, potential, full=True)
     assert pot.phi is not None and pot.grad_nbr is not None
@@ -207,15 +209,18 @@ def dnf_commands(
 
     big_p = np.einsum("mc,mc->m", own_dir, grad)
     f_mag = gains.k_u * np.einsum("mc,mc->m", grad, grad) + gains.k_z * pot.gamma
-    v_nbr = np.where(x.valid[:, :, None], x.v_nbr, 0.0)
+    if ctx.n_valid == x.valid.size:
+        v_nbr = x.v_nbr
+    else:
+        v_nbr = np.where(x.valid[:, :, None], x.v_nbr, 0.0)
     dphi_dt = np.einsum("mkc,mkc->m", pot.grad_nbr, v_nbr)
     sgn_p = sgn(big_p)
     tiny = np.abs(big_p) < _P_FLOOR
-    p_safe = np.where(tiny, sgn_p * _P_FLOOR, big_p) if tiny.any() else big_p
+    p_safe = np.where(tiny, sgn_p * _P_FLOOR, big_p) if np.count_nonzero(tiny) else big_p
     u_raw = -sgn_p * f_mag - np.maximum(dphi_dt, 0.0) / p_safe
     guard = np.abs(u_raw) > gains.u_bound
     u = np.minimum(np.maximum(u_raw, -gains.u_bound), gains.u_bound)
-    if contact.any():
+    if np.count_nonzero(contact):
         u = np.where(contact, 0.0, u)
 
     ref = reference_angles(grad, s, x.goal_angles, gains.eps)  # (M, 2)
@@ -238,7 +243,7 @@ def dnf_commands(
     phi_hat[:, 1:] = ref
     err_sq = err * err
     v_terms = pot.phi + 0.5 * (err_sq[:, 0] + err_sq[:, 1])
-    return ControlOutput(u, omega, pot.phi, phi_hat, v_terms, guard, big_p, contact)
+    return ControlOutput(u, omega, pot.phi, phi_hat, v_terms, guard, big_p, contact, ref_rate)
 
 
 def _reference_rate(
@@ -272,10 +277,10 @@ def _reference_rate(
     """
     v_own = u[:, None] * own_dir
     # max(|v_own|, max_j |v_j|); sqrt is monotone, so one sqrt of the largest square
-    nbr_sq = (v_nbr * v_nbr).sum(axis=2).max(axis=1, initial=0.0)
-    speed = np.sqrt(np.maximum((v_own * v_own).sum(axis=1), nbr_sq))
+    nbr_sq = np.maximum.reduce(np.add.reduce(v_nbr * v_nbr, axis=2), axis=1, initial=0.0)
+    speed = np.sqrt(np.maximum(np.add.reduce(v_own * v_own, axis=1), nbr_sq))
     moving = speed > 0.0
-    all_moving = bool(moving.all())
+    all_moving = np.count_nonzero(moving) == moving.size
     if all_moving:
         h = _FD_DISPLACEMENT / speed
     else:
@@ -297,4 +302,4 @@ def _reference_rate(
     else:
         rate = wrap(refs[0] - refs[1]) / np.where(moving, 2.0 * h, 1.0)[:, None]
     flat = pv.contact[0] | pv.contact[1] | ~moving
-    return np.where(flat[:, None], 0.0, rate) if flat.any() else rate
+    return np.where(flat[:, None], 0.0, rate) if np.count_nonzero(flat) else rate

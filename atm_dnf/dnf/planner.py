@@ -21,11 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atm_dnf.dnf.control import ControlGains, NormalisedInputs, dnf_commands
+from atm_dnf.dnf.control import ControlGains, NormalisedInputs, dnf_commands, unit_vectors
 from atm_dnf.dnf.potential import PotentialParams
 from atm_dnf.observation import Observation, PlanOutput
 from atm_dnf.scenario.model import PlannerParams, Scenario
-from atm_dnf.state import forward_unit_vector
 
 
 @dataclass(frozen=True)
@@ -86,9 +85,23 @@ class DNFPlanner:
     def normalise(self, obs: Observation) -> NormalisedInputs:
         """Observation in workspace-radius units."""
         scale = 1.0 / self.world_radius_m
-        v_nbr = obs.nbr_speed_mps[:, :, None] * forward_unit_vector(
-            obs.nbr_orientation_rad[:, :, 1], obs.nbr_orientation_rad[:, :, 2]
+        nbr_angles = obs.nbr_orientation_rad
+        v_nbr = (
+            obs.nbr_speed_mps[:, :, None]
+            * unit_vectors(nbr_angles[:, :, 1], nbr_angles[:, :, 2])[0]
         )
+        if scale == 1.0:  # x * 1.0 is x
+            return NormalisedInputs(
+                obs.position_m,
+                obs.radius_m,
+                obs.orientation_rad,
+                obs.goal_m,
+                obs.goal_attitude_rad,
+                obs.nbr_position_m,
+                obs.nbr_radius_m,
+                v_nbr,
+                obs.nbr_valid,
+            )
         return NormalisedInputs(
             q=obs.position_m * scale,
             r=obs.radius_m * scale,
@@ -111,9 +124,11 @@ class DNFPlanner:
             V_i and the guard flags.
         """
         forward_only = self.speed_policy == "flyable"
-        lo = np.where(np.isfinite(obs.min_speed_mps), obs.min_speed_mps, 0.0)
-        hi = np.where(np.isfinite(obs.max_speed_mps), obs.max_speed_mps, np.inf)
-        bounds = (lo / self.world_radius_m, hi / self.world_radius_m) if forward_only else None
+        bounds = None
+        if forward_only:
+            lo = np.where(np.isfinite(obs.min_speed_mps), obs.min_speed_mps, 0.0)
+            hi = np.where(np.isfinite(obs.max_speed_mps), obs.max_speed_mps, np.inf)
+            bounds = (lo / self.world_radius_m, hi / self.world_radius_m)
         out = dnf_commands(
             self.normalise(obs),
             self.potential,
@@ -122,7 +137,7 @@ class DNFPlanner:
             speed_bounds=bounds,
         )
         u = out.u * self.world_radius_m
-        if forward_only:
+        if bounds is not None:
             u = np.clip(u, lo, hi)
         return PlanOutput(
             u_mps=u,

@@ -93,7 +93,7 @@ def f_term(g: FloatArray, X: float, Y: float, form: str) -> tuple[FloatArray, Fl
     g : ndarray
         G_i >= 0.
     """
-    s = np.clip(g / X, 0.0, 1.0)
+    s = np.minimum(np.maximum(g / X, 0.0), 1.0)
     if form == "cubic":
         f = Y * (1.0 - 3.0 * s**2 + 2.0 * s**3)
         df = Y * (-6.0 * s + 6.0 * s**2) / X
@@ -122,7 +122,7 @@ def workspace_term(q: FloatArray, r: FloatArray, form: str) -> tuple[FloatArray,
         norm = np.sqrt((q * q).sum(axis=-1))
         reach = norm + r
         nonzero = norm > 0.0
-        if nonzero.all():
+        if np.count_nonzero(nonzero) == nonzero.size:
             unit = q / norm[..., None]
         else:
             unit = np.where(nonzero[..., None], q / np.where(nonzero, norm, 1.0)[..., None], 0.0)
@@ -132,7 +132,9 @@ def workspace_term(q: FloatArray, r: FloatArray, form: str) -> tuple[FloatArray,
     raise ValueError(f"unknown workspace_form {form!r}")
 
 
-def collision_value(b: FloatArray, valid: BoolArray, params: PotentialParams) -> CollisionValue:
+def collision_value(
+    b: FloatArray, valid: BoolArray, params: PotentialParams, n_valid: int | None = None
+) -> CollisionValue:
     """G_i in the form selected by ``params.collision_form``.
 
     Parameters
@@ -140,9 +142,11 @@ def collision_value(b: FloatArray, valid: BoolArray, params: PotentialParams) ->
     b : ndarray, shape (..., K)
         Proximities after the sensing transform; any leading shape.
     valid : ndarray of bool, shape (..., K) (broadcast against ``b``)
+    n_valid : int, optional
+        ``count_nonzero(valid)`` if known (a shortcut of the product form).
     """
     if params.collision_form == "product":
-        return product_form(b, valid)
+        return product_form(b, valid, n_valid)
     if params.collision_form == "relations":
         # The relations form works on rows: flatten the leading axes.
         lead = b.shape[:-1]
@@ -184,6 +188,8 @@ class PotentialContext(NamedTuple):
         ``d_s^2 - (r_i + r_j)^2`` with a sensing radius, else None.
     valid : ndarray of bool, shape (M, K)
         Which slots hold a usable neighbour.
+    n_valid : int
+        Number of valid slots (all rows).
     log_x : float
         log X.
     """
@@ -194,6 +200,7 @@ class PotentialContext(NamedTuple):
     contact_radius_sq: FloatArray
     beta_s: FloatArray | None
     valid: BoolArray
+    n_valid: int
     log_x: float
 
 
@@ -210,7 +217,14 @@ def potential_context(
     sensing = params.sensing_radius
     beta_s = None if sensing is None else sensing**2 - contact_radius_sq
     return PotentialContext(
-        r, q_goal, goal_dir, contact_radius_sq, beta_s, valid, float(np.log(params.X))
+        r,
+        q_goal,
+        goal_dir,
+        contact_radius_sq,
+        beta_s,
+        valid,
+        int(np.count_nonzero(valid)),
+        float(np.log(params.X)),
     )
 
 
@@ -281,21 +295,21 @@ def potential_terms(
     diff = q[..., None, :] - q_nbr  # q_i - q_j, (..., K, 3)
     beta = np.einsum("...c,...c->...", diff, diff) - ctx.contact_radius_sq
     if ctx.beta_s is None:
-        coll = collision_value(beta, ctx.valid, params)
+        coll = collision_value(beta, ctx.valid, params, ctx.n_valid)
         dlog_dbeta = coll.dlog_g_dbeta  # (..., K)
     else:
         b, db_dbeta = saturate(beta, ctx.beta_s)
-        coll = collision_value(b, ctx.valid, params)
+        coll = collision_value(b, ctx.valid, params, ctx.n_valid)
         dlog_dbeta = coll.dlog_g_dbeta * db_dbeta
     contact = coll.contact
-    any_contact = bool(contact.any())
+    any_contact = np.count_nonzero(contact) > 0
     # grad_{q_j} log G = -2 dlogG/dbeta_ij (q_i - q_j); grad_{q_i} log G is minus their sum
     grad_log_g_nbr = -2.0 * dlog_dbeta[..., None] * diff  # (..., K, 3)
-    grad_log_g_own = -grad_log_g_nbr.sum(axis=-2)  # (..., 3)
+    grad_log_g_own = -np.add.reduce(grad_log_g_nbr, axis=-2)  # (..., 3)
 
     log_g = np.where(contact, 0.0, coll.log_g) if any_contact else coll.log_g
     below_x = log_g < ctx.log_x
-    near = bool(below_x.any())  # else f = 0 and G f'(G) = 0 for every row
+    near = np.count_nonzero(below_x) > 0  # else f = 0 and G f'(G) = 0 for every row
     if near:
         g_small = np.where(below_x, np.exp(np.minimum(log_g, 0.0)), params.X)
         f, df = f_term(g_small, params.X, params.Y, params.f_form)
@@ -322,7 +336,7 @@ def potential_terms(
     # gradient, which drives the agent back inside.
     outside = beta0 <= 0.0
     k_log_n = k * log_n
-    if outside.any():
+    if np.count_nonzero(outside):
         beta0 = np.maximum(beta0, 0.0)
         log_b = log_hg + np.log(np.where(outside, 1.0, beta0))
         log_d = np.where(outside, k_log_n, np.logaddexp(k_log_n, log_b))
