@@ -209,8 +209,8 @@ def dnf_commands(
 
     big_p = np.einsum("mc,mc->m", own_dir, grad)
     f_mag = gains.k_u * np.einsum("mc,mc->m", grad, grad) + gains.k_z * pot.gamma
-    if ctx.n_valid == x.valid.size:
-        v_nbr = x.v_nbr
+    if ctx.n_valid == x.valid.size and x.v_nbr.flags.c_contiguous:
+        v_nbr = x.v_nbr  # what np.where would give (same layout: einsum below depends on it)
     else:
         v_nbr = np.where(x.valid[:, :, None], x.v_nbr, 0.0)
     dphi_dt = np.einsum("mkc,mkc->m", pot.grad_nbr, v_nbr)
