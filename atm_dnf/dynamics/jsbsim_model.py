@@ -242,6 +242,14 @@ class JSBSimModel(FlightModel):
             )
             for p in self.profiles
         ]
+        # (low, high) bounds of (speed, flight-path rate, course rate), shape (N, 3) each
+        self._target_bounds: tuple[FloatArray, FloatArray] | None = None
+        if envelope is not None:
+            lim_el, lim_az = envelope.max_elevation_rate_radps, envelope.max_turn_rate_radps
+            self._target_bounds = (
+                np.column_stack([envelope.min_speed_mps, -lim_el, -lim_az]),
+                np.column_stack([envelope.max_speed_mps, lim_el, lim_az]),
+            )
         self._held: Commands | None = None  # the last Commands object given to step()
         self._held_clipped = Commands.zeros(self.n_agents)
         self._held_saturated = np.zeros(self.n_agents, dtype=bool)
@@ -438,32 +446,32 @@ class JSBSimModel(FlightModel):
             finite = np.isfinite(commands.u_mps) & np.isfinite(commands.omega_radps).all(axis=1)
             bad = int(np.flatnonzero(~finite)[0])
             raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
-        u_in, w_in = commands.u_mps, commands.omega_radps
-        el_in, az_in = w_in[:, ELEVATION], w_in[:, AZIMUTH]
-        w = np.zeros((n, 3))  # bank rate not flown: bank follows the turn rate
-        env = self.envelope
-        if env is not None:
-            # np.minimum/np.maximum: np.clip costs several times more on short arrays
-            lim_el, lim_az = env.max_elevation_rate_radps, env.max_turn_rate_radps
-            u = np.minimum(np.maximum(u_in, env.min_speed_mps), env.max_speed_mps)
-            el = np.minimum(np.maximum(el_in, -lim_el), lim_el)
-            az = np.minimum(np.maximum(az_in, -lim_az), lim_az)
-            self._held_saturated = (u != u_in) | (el != el_in) | (az != az_in)
+        # One (N, 3) table of the flown targets (speed, flight-path rate, course rate),
+        # clipped against (N, 3) bounds made once: a handful of numpy calls per tick.
+        flown = np.empty((n, 3))
+        flown[:, 0] = commands.u_mps
+        flown[:, 1:] = commands.omega_radps[:, ELEVATION:]
+        if self._target_bounds is not None:
+            low, high = self._target_bounds
+            clipped = np.minimum(np.maximum(flown, low), high)
+            self._held_saturated = (clipped != flown).any(axis=1)
         else:
-            u, el, az = u_in.copy(), el_in, az_in
-            w[:, BANK] = w_in[:, BANK]
+            clipped = flown
             self._held_saturated = np.zeros(n, dtype=bool)
-        w[:, ELEVATION] = el
-        w[:, AZIMUTH] = az
+        u = clipped[:, 0].copy()
+        w = np.zeros((n, 3))  # bank rate not flown: bank follows the turn rate
+        w[:, ELEVATION:] = clipped[:, 1:]
+        if self.envelope is None:
+            w[:, BANK] = commands.omega_radps[:, BANK]
         self._held = commands
         self._saturation_stale = True
         self._held_clipped = Commands(u, w)
-        u_l, el_l, az_l = u.tolist(), el.tolist(), az.tolist()
+        rows = clipped.tolist()
         if self.systems:
-            for i, system in enumerate(self.systems):
-                system.set_targets(u_l[i], el_l[i], az_l[i])
+            for system, (speed, gamma_rate, course_rate) in zip(self.systems, rows, strict=True):
+                system.set_targets(speed, gamma_rate, course_rate)
         else:
-            self._targets = [Targets(u_l[i], el_l[i], az_l[i]) for i in range(n)]
+            self._targets = [Targets(*row) for row in rows]
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         if commands is not self._held_clipped:  # called directly, not through step()
