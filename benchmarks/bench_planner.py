@@ -33,9 +33,10 @@ from atm_dnf.simulation import Simulation, initial_fleet_state
 from atm_dnf.surveillance.tracks import TrackTable
 from benchmarks.scenes import sphere_swap
 
-# [us] one plan() call, N = 4, at commit 7b2ebc4 (before potential_terms), measured
-# with this script on the machine of the change (old and new timed alternately).
-PLAN_N4_BEFORE_US = 560.0
+# [us] one plan() call, N = 4, with vectorised_vs_loop below at commit 7b2ebc4 (before
+# potential_terms), on the machine of that change, timed alternately with the new code
+# (medians 460-530 us against 295-345 us after). Machine-dependent: a reference only.
+PLAN_N4_BEFORE_US = 500.0
 
 
 def median_time(fn, repeats: int) -> float:
