@@ -25,6 +25,7 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
+from atm_dnf.simulation import Simulation
 from atm_dnf.state import Commands, FleetState
 
 ORIGIN = LocalFrame(37.62, -122.38, 1500.0)
@@ -163,3 +164,17 @@ def test_loader_accepts_a_tick_slower_than_the_autopilot(tmp_path: Path) -> None
     path.write_text(text.replace("physics_hz = 120", "physics_hz = 10"))
     sc = load_scenario(path)
     assert (sc.simulation.physics_hz, sc.simulation.autopilot_hz) == (10, 30)
+
+
+def test_a_10_hz_tick_flies_the_same_trajectories_as_120_hz() -> None:
+    """JSBSim integrates at 120 Hz and the autopilot runs inside the model either way."""
+    base = load_scenario(scenarios_dir() / "headon_c172p.toml")
+    results = []
+    for physics_hz in (120, 10):
+        sim = dataclasses.replace(base.simulation, physics_hz=physics_hz, duration_s=40.0)
+        results.append(Simulation(dataclasses.replace(base, simulation=sim)).run())
+    fine, coarse = results
+    assert fine.status == coarse.status == "ok"
+    np.testing.assert_array_equal(fine.t_s, coarse.t_s)
+    np.testing.assert_array_equal(fine.position_m, coarse.position_m)
+    np.testing.assert_array_equal(fine.orientation_rad, coarse.orientation_rad)
