@@ -5,9 +5,9 @@ same laws, line for line) written as a JSBSim ``<system>``, so that JSBSim
 executes it in C++ inside ``FGFDMExec.run()``. Python then touches each FDM
 only to set three targets when a new command arrives and to read the state
 when the simulation needs it, instead of reading 14 properties, running the
-control laws and writing 4 commands at every autopilot tick. For 4 c172p
-that is what keeps the coupled run close to bare JSBSim stepping
-(``benchmarks/bench_jsbsim.py``).
+control laws and writing 4 commands at every autopilot tick. For 4 c172p that
+halves the autopilot's cost: JSBSim's frames cost about 40 % more than bare
+instead of about 80 % (README, benchmarks).
 
 Where it sits: :class:`~atm_dnf.dynamics.jsbsim_models_dir.PrivateModels`
 calls :func:`install_autopilot_system` on each cleaned aircraft copy;

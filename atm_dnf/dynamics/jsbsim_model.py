@@ -9,8 +9,9 @@ Two implementations of the same autopilot (:mod:`autopilot`) can fly:
   (``autopilot/jsbsim_autopilot.xml``, :mod:`atm_dnf.dynamics.jsbsim_autopilot`),
   executed by JSBSim inside ``run()`` of the frames ``k % (120 / autopilot_hz)
   == 0`` (k counted from the reset). Python sets three targets per aircraft
-  when a new command arrives and reads the state at the end of each step;
-  stepping costs little more than bare JSBSim.
+  when a new command arrives and reads the state at the end of each step. For
+  4 c172p the frames then cost about 40 % more than bare JSBSim's (measured in
+  ``benchmarks/bench_jsbsim.py``'s setting; the Python autopilot: about 80 %).
 - ``autopilot_backend = "python"``: :class:`autopilot.Autopilot` runs in Python
   before the JSBSim frames ``k % (120 / autopilot_hz) == 0``, reading the
   airframe state and writing the surface commands itself. It is the reference
