@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atm_dnf.dynamics.base import FlightModelFailure
+from atm_dnf.dynamics.base import FlightModelFailure, _clip
 from atm_dnf.dynamics.kinematic import KinematicModel
 from atm_dnf.state import Commands, FleetState
 
@@ -85,3 +85,17 @@ def test_wrong_shapes_are_refused() -> None:
     model.reset(FleetState(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2)))
     with pytest.raises(ValueError, match="u_mps"):
         model.step(Commands(np.ones(3), np.zeros((3, 3))), 0.01)
+
+
+def test_envelope_clip_gives_np_clips_values_bit_for_bit() -> None:
+    """base._clip replaces np.clip in clip_to_envelope: same values, NaN and signed zeros."""
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=2000)
+    low = rng.normal(size=2000) - 0.5
+    high = low + rng.uniform(-0.2, 2.0, size=2000)  # some empty ranges (low > high)
+    x[:20], low[20:40], high[40:60] = np.nan, np.nan, np.nan
+    x[60:70], low[60:65], low[65:70], high[60:70] = -0.0, 0.0, -0.0, 1.0
+    expected = np.clip(x, low, high)
+    got = _clip(x, low, high)
+    np.testing.assert_array_equal(got, expected)
+    assert np.array_equal(np.signbit(got), np.signbit(expected))

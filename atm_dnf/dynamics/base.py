@@ -64,6 +64,12 @@ class ClippedCommands:
     saturated: BoolArray
 
 
+def _clip(x: FloatArray, low: FloatArray, high: FloatArray) -> FloatArray:
+    """``np.clip(x, low, high)`` (the same values, NaN included), without its Python
+    wrappers, which cost several times the arithmetic on arrays of a few aircraft."""
+    return np.minimum(np.maximum(x, low), high)
+
+
 def clip_to_envelope(
     commands: Commands, state: FleetState, envelope: Envelope, dt_s: float
 ) -> ClippedCommands:
@@ -88,23 +94,23 @@ def clip_to_envelope(
     """
     u = commands.u_mps
     dv = envelope.max_accel_mps2 * dt_s
-    u_c = np.clip(u, state.speed_mps - dv, state.speed_mps + dv)
-    u_c = np.clip(u_c, envelope.min_speed_mps, envelope.max_speed_mps)
+    u_c = _clip(
+        _clip(u, state.speed_mps - dv, state.speed_mps + dv),
+        envelope.min_speed_mps,
+        envelope.max_speed_mps,
+    )
     w = commands.omega_radps.copy()
     el = state.orientation_rad[:, ELEVATION]
     bank = state.orientation_rad[:, BANK]
-    w[:, AZIMUTH] = np.clip(
-        w[:, AZIMUTH], -envelope.max_turn_rate_radps, envelope.max_turn_rate_radps
-    )
-    w[:, ELEVATION] = np.clip(
-        w[:, ELEVATION], -envelope.max_elevation_rate_radps, envelope.max_elevation_rate_radps
-    )
-    w[:, ELEVATION] = np.clip(
-        w[:, ELEVATION],
+    lim_az = envelope.max_turn_rate_radps
+    w[:, AZIMUTH] = _clip(w[:, AZIMUTH], -lim_az, lim_az)
+    lim_el = envelope.max_elevation_rate_radps
+    w[:, ELEVATION] = _clip(
+        _clip(w[:, ELEVATION], -lim_el, lim_el),
         (-envelope.max_descent_rad - el) / dt_s,
         (envelope.max_climb_rad - el) / dt_s,
     )
-    w[:, BANK] = np.clip(
+    w[:, BANK] = _clip(
         w[:, BANK], (-envelope.max_bank_rad - bank) / dt_s, (envelope.max_bank_rad - bank) / dt_s
     )
     saturated = (u_c != u) | np.any(w != commands.omega_radps, axis=1)
