@@ -7,10 +7,19 @@ Claims checked (paper, Section V and Figs. 4-7):
   goal elevation and azimuth within the 20 s of the scenario;
 * the Lyapunov function V of eq. (6) does not increase wherever the proof's
   assumptions hold: on every 1 ms interval in which no agent's speed guard
-  (P_i -> 0) was active and no agent crossed its goal plane (sgn(p_i) constant,
-  the references phi_nh being discontinuous there). The tolerance is the
-  integration tolerance V_TOL; the test also bounds how much of the run those
-  exceptions cover.
+  (P_i -> 0) was active and no agent crossed its goal plane within
+  CROSSING_WINDOW_STEPS steps (sgn(p_i) constant; the references phi_nh jump
+  at a crossing and V may rise for a few steps while the orientations follow).
+  The tolerance is the integration tolerance V_TOL. The test also bounds how
+  much of the run those exceptions cover, and checks every step of the
+  approach, from the last guard step to the first goal-plane crossing.
+
+From about 7.9 s the agents sit at their goals and chatter across their goal
+planes (about 1,500 crossings). Excluding only the crossing steps themselves
+made the test depend on rounding: changing the finite-difference step of
+d/dt phi_nh by a relative 1e-6 moved a crossing and let V rise by 1.1e-4 two
+steps after it. With the window, relative changes of -3e-7 to 3e-6 all pass
+(largest clean increase -1e-8, measured).
 """
 
 from __future__ import annotations
@@ -31,7 +40,8 @@ CLEARANCE = 0.1  # [m] 2 r of the paper
 POSITION_TOL = 0.02  # [m] final distance to the goal
 ANGLE_TOL_DEG = 10.0  # final elevation and azimuth error
 V_TOL = 1e-9  # integration tolerance on V increases over one 1 ms step
-MAX_EXCEPTED_FRACTION = 0.5  # at most half the steps may be guard or goal-plane steps
+CROSSING_WINDOW_STEPS = 5  # steps excepted on each side of a goal-plane crossing
+MAX_EXCEPTED_FRACTION = 0.65  # guard steps and crossing windows (measured: 0.55-0.59)
 
 pytestmark = pytest.mark.slow
 
@@ -74,11 +84,20 @@ def test_lyapunov_function_does_not_increase_where_the_proof_applies(seed_run: R
     goal_dir = forward_unit_vector(goal_att[:, 0], goal_att[:, 1])
     p_sign = np.einsum("tnc,nc->tn", seed_run.position_m - goal[None], goal_dir) >= 0.0
     crossed = np.any(p_sign[1:] != p_sign[:-1], axis=1)
+    near_crossing = crossed.copy()
+    for shift in range(1, CROSSING_WINDOW_STEPS + 1):
+        near_crossing[shift:] |= crossed[:-shift]
+        near_crossing[:-shift] |= crossed[shift:]
     guarded = np.any(seed_run.guard_active[1:] | seed_run.guard_active[:-1], axis=1)
-    clean = ~crossed & ~guarded
+    clean = ~near_crossing & ~guarded
     dv = np.diff(seed_run.lyapunov)
     assert np.mean(~clean) <= MAX_EXCEPTED_FRACTION
     assert np.max(dv[clean]) <= V_TOL
+    # The approach, from the last guard step to the first crossing window, has no
+    # exception at all and is over a quarter of the run (measured: 0.7 s to 7.9 s).
+    approach = slice(np.flatnonzero(guarded)[-1] + 1, np.flatnonzero(near_crossing)[0])
+    assert approach.stop - approach.start > 0.25 * len(dv)
+    assert np.max(dv[approach]) <= V_TOL
     assert seed_run.lyapunov[-1] < 0.02 * seed_run.lyapunov[0]
 
 
