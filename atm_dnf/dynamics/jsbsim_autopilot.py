@@ -175,15 +175,12 @@ def _parameters(
     }
 
 
-_SNAPSHOT_PROPERTIES = (
+#: The surface and throttle commands of the last update (read by :meth:`AutopilotSystem.snapshot`).
+_OUTPUT_PROPERTIES = (
     "atm-ap/out/elevator-cmd-norm",
     "atm-ap/out/aileron-cmd-norm",
     "atm-ap/out/rudder-cmd-norm",
     "atm-ap/out/throttle-cmd-norm",
-    "atm-ap/ref/speed-mps",
-    "atm-ap/ref/gamma-rad",
-    "atm-ap/ref/course-rad",
-    "atm-ap/bank-cmd-rad",
 )
 #: What :meth:`AutopilotSystem.tracking_row` reads, in its order.
 _TRACKING_PROPERTIES = (
@@ -191,8 +188,9 @@ _TRACKING_PROPERTIES = (
     "atm-ap/ref/gamma-rad",
     "atm-ap/ref/course-rad",
     "atm-ap/bank-cmd-rad",
+    "atm-ap/diag/envelope-saturated",
+    "atm-ap/diag/control-saturated",
 )
-_FLAG_PROPERTIES = ("atm-ap/diag/envelope-saturated", "atm-ap/diag/control-saturated")
 _TARGET_PROPERTIES = (
     "atm-ap/target/speed-mps",
     "atm-ap/target/gamma-rate-radps",
@@ -221,13 +219,10 @@ class AutopilotSystem:
         self._fdm = fdm
         self._pm = pm
         self._set_target = [self._node(p).set_double_value for p in _TARGET_PROPERTIES]
-        self._read = [self._node(p).get_double_value for p in _SNAPSHOT_PROPERTIES]
+        self._outputs = [self._node(p).get_double_value for p in _OUTPUT_PROPERTIES]
+        self._tracking = [self._node(p).get_double_value for p in _TRACKING_PROPERTIES]
         self._envelope_flag = self._node("atm-ap/diag/envelope-saturated").get_double_value
-        self._control_flag = self._node("atm-ap/diag/control-saturated").get_double_value
         self._non_finite_flag = self._node("atm-ap/diag/non-finite").get_double_value
-        self._tracking = [
-            self._node(p).get_double_value for p in (*_TRACKING_PROPERTIES, *_FLAG_PROPERTIES)
-        ]
 
     def _node(self, path: str) -> jsbsim.FGPropertyNode:
         node = self._pm.get_node(path)
@@ -307,7 +302,8 @@ class AutopilotSystem:
 
     def snapshot(self) -> SystemSnapshot:
         """Everything the last update computed."""
-        elevator, aileron, rudder, throttle, speed, gamma, course, bank = (f() for f in self._read)
+        elevator, aileron, rudder, throttle = (f() for f in self._outputs)
+        speed, gamma, course, bank, envelope, control = self.tracking_row()
         return SystemSnapshot(
             elevator=elevator,
             aileron=aileron,
@@ -317,6 +313,6 @@ class AutopilotSystem:
             gamma_ref_rad=gamma,
             course_ref_rad=course,
             bank_cmd_rad=bank,
-            envelope_saturated=self._envelope_flag() != 0.0,
-            control_saturated=self._control_flag() != 0.0,
+            envelope_saturated=envelope != 0.0,
+            control_saturated=control != 0.0,
         )

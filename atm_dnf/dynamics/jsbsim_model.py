@@ -79,6 +79,7 @@ from atm_dnf.state import (
     check_shape,
 )
 from autopilot import AirframeState, Autopilot, AutopilotGains, Targets, TrimPoint
+from autopilot.pid import wrap_pi
 
 #: Values of ``autopilot_backend``.
 AUTOPILOT_BACKENDS = ("jsbsim", "python")
@@ -153,14 +154,6 @@ def _resolve_backend(requested: str | None, position_feedback: bool) -> str:
             'autopilot_backend: position feedback is implemented by the "python" autopilot only'
         )
     return requested
-
-
-def _wrap(angle: float) -> float:
-    """Wrap to (-pi, pi]."""
-    a = math.fmod(angle + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
 
 
 class JSBSimModel(FlightModel):
@@ -535,7 +528,7 @@ class JSBSimModel(FlightModel):
             down_m=down,
             airspeed_mps=raw[4] * FT_M,
             gamma_rad=raw[5],
-            course_rad=_wrap(raw[6]),
+            course_rad=wrap_pi(raw[6]),
             bank_rad=raw[7],
             pitch_rad=raw[8],
             p_radps=raw[9],
@@ -549,7 +542,7 @@ class JSBSimModel(FlightModel):
         to_ned = self._fast_frame.geodetic_to_ned
         # One array, three views: (north, east, down, bank, gamma, course, airspeed).
         table = np.array(
-            [(*to_ned(r[0], r[1], r[2]), r[7], r[5], _wrap(r[6]), r[4] * FT_M) for r in self._raw]
+            [(*to_ned(r[0], r[1], r[2]), r[7], r[5], wrap_pi(r[6]), r[4] * FT_M) for r in self._raw]
         )
         return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy())
 
