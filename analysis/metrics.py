@@ -1,7 +1,7 @@
 """Airspace metrics of one run, computed from its run folder's tables only.
 
 Pipeline position: ``run folder --analysis--> metrics`` (the batch reports
-collect them). Inputs are the DataFrames of :mod:`atm_dnf.runfolder`
+collect them). Inputs are the DataFrames of :mod:`atm_dnf.run.folder`
 (``states.csv``, ``summary.csv``) and the manifest's resolved scenario; the
 simulator is never imported.
 

@@ -43,7 +43,7 @@ NOT_METRICS = {"run_id", "status", "reason", "wall_time_s", *LABELS}
 
 def folder_metrics(folder: Path) -> dict[str, float]:
     """Metrics of one run folder (the batch worker's post-processing step)."""
-    from atm_dnf.runfolder import read_run_folder
+    from atm_dnf.run.folder import read_run_folder
 
     run = read_run_folder(folder)
     out = run_metrics(run.states, run.summary, run.manifest)

@@ -53,7 +53,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from analysis.metrics import model_deviation
-from atm_dnf.runfolder import RunFolder, read_run_folder
+from atm_dnf.run.folder import RunFolder, read_run_folder
 
 KINEMATIC, JSBSIM, OPEN_LOOP = "kinematic", "jsbsim", "jsbsim_open_loop"
 

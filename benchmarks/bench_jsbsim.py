@@ -33,7 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
-from atm_dnf.factory import make_envelope, make_planner
+from atm_dnf.run.factory import make_envelope, make_planner
+from atm_dnf.run.simulation import Simulation, initial_fleet_state
 from atm_dnf.scenario.model import (
     AgentSpec,
     PlannerParams,
@@ -42,7 +43,6 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
-from atm_dnf.simulation import Simulation, initial_fleet_state
 
 
 def ring_scenario(

@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 
 from atm_dnf.geodesy import LocalFrame
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.model import (
     AgentSpec,
     PlannerParams,
@@ -44,7 +45,6 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
-from atm_dnf.simulation import Simulation
 from atm_dnf.surveillance.codec import Broadcaster, Identity, interpret
 from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
 from atm_dnf.surveillance.signing import SecureMAVLink, key_from_passphrase

@@ -25,11 +25,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
 
-from atm_dnf.dnf.planner import DNFPlanner
-from atm_dnf.observation import build_observations
 from atm_dnf.paths import scenarios_dir
+from atm_dnf.planners.dnf.planner import DNFPlanner
+from atm_dnf.planners.observation import build_observations
+from atm_dnf.run.simulation import Simulation, initial_fleet_state
 from atm_dnf.scenario.loader import load_scenario
-from atm_dnf.simulation import Simulation, initial_fleet_state
 from atm_dnf.surveillance.tracks import TrackTable
 from benchmarks.scenes import sphere_swap
 

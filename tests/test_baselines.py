@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from atm_dnf.baselines import (
+from atm_dnf.generators import generate
+from atm_dnf.planners.baselines import (
     BaselineSettings,
     ModifiedVoltagePotential,
     MVPSettings,
@@ -16,8 +17,7 @@ from atm_dnf.baselines import (
     make_baseline_planner,
     mvp_resolution,
 )
-from atm_dnf.generators import generate
-from atm_dnf.observation import Observation, build_observations
+from atm_dnf.planners.observation import Observation, build_observations
 from atm_dnf.state import FleetState
 from atm_dnf.surveillance.tracks import TrackTable
 

@@ -21,7 +21,7 @@ import pandas as pd
 import pytest
 
 from atm_dnf.batch import Study, load_study, run_batch
-from atm_dnf.batch.worker import RECORD
+from atm_dnf.batch.job import RECORD
 from atm_dnf.paths import scenarios_dir
 
 # one xdist worker for the whole module (with --dist loadgroup): the local batch is shared

@@ -11,15 +11,15 @@ import pytest
 
 from analysis.tracking import OPEN_LOOP_COLUMNS, TRACKING_COLUMNS
 from atm_dnf.cli.main import main
-from atm_dnf.comparison import (
+from atm_dnf.dynamics.kinematic import KinematicModel
+from atm_dnf.run.comparison import (
     ReplayPlanner,
     comparison_scenarios,
     run_kinematic_recorded,
 )
-from atm_dnf.dynamics.kinematic import KinematicModel
-from atm_dnf.factory import make_envelope
+from atm_dnf.run.factory import make_envelope
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.loader import load_scenario
-from atm_dnf.simulation import Simulation
 
 CROSSING = """
 schema_version = 1
@@ -118,7 +118,7 @@ def test_compare_refuses_a_scenario_without_aircraft(
 
 
 def test_open_loop_replay_runs_to_the_kinematic_duration(crossing: Path) -> None:
-    from atm_dnf.comparison import run_open_loop
+    from atm_dnf.run.comparison import run_open_loop
 
     kin, jsb = comparison_scenarios(load_scenario(crossing))
     jsb = dataclasses.replace(jsb, simulation=dataclasses.replace(jsb.simulation, duration_s=10.0))

@@ -13,8 +13,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from atm_dnf.dnf.planner import DNFPlanner
-from atm_dnf.observation import Observation, build_observations
+from atm_dnf.planners.dnf.planner import DNFPlanner
+from atm_dnf.planners.observation import Observation, build_observations
 from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import FleetState
 from atm_dnf.surveillance.tracks import TrackTable

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atm_dnf.dnf.potential import PotentialParams, evaluate_potential
+from atm_dnf.planners.dnf.potential import PotentialParams, evaluate_potential
 from tests.dnf_cases import Configuration, random_configurations
 
 N_CONFIGURATIONS = 1200

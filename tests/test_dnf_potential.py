@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atm_dnf.dnf.collision import product_form, relations_form, sensing_transform
-from atm_dnf.dnf.potential import PotentialParams, evaluate_potential, f_term
+from atm_dnf.planners.dnf.collision import product_form, relations_form, sensing_transform
+from atm_dnf.planners.dnf.potential import PotentialParams, evaluate_potential, f_term
 from atm_dnf.state import forward_unit_vector
 from tests.dnf_cases import random_configurations
 

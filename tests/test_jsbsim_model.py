@@ -15,6 +15,7 @@ from atm_dnf.dynamics.jsbsim_model import DIAGNOSTIC_COLUMNS, JSBSimModel
 from atm_dnf.errors import InputError
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.paths import scenarios_dir
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario import consistency
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import (
@@ -25,7 +26,6 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
-from atm_dnf.simulation import Simulation
 from atm_dnf.state import Commands, FleetState
 
 ORIGIN = LocalFrame(37.62, -122.38, 1500.0)

@@ -26,11 +26,11 @@ import numpy as np
 import pytest
 
 from atm_dnf.paths import scenarios_dir
-from atm_dnf.runfolder import read_run_folder, summarise_pairs, summary_frame
-from atm_dnf.runner import execute_run
+from atm_dnf.run.execute import execute_run
+from atm_dnf.run.folder import read_run_folder, summarise_pairs, summary_frame
+from atm_dnf.run.simulation import RunResult, Simulation
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import IntruderSpec, Scenario
-from atm_dnf.simulation import RunResult, Simulation
 from atm_dnf.surveillance.codec import position_quantisation_bound_m
 from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
 

@@ -12,9 +12,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from atm_dnf.dnf.planner import DNFPlanner
-from atm_dnf.dnf.potential import evaluate_potential
-from atm_dnf.observation import build_observations
+from atm_dnf.planners.dnf.planner import DNFPlanner
+from atm_dnf.planners.dnf.potential import evaluate_potential
+from atm_dnf.planners.observation import build_observations
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.model import (
     AgentSpec,
     PlannerParams,
@@ -23,7 +24,6 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
-from atm_dnf.simulation import Simulation
 from atm_dnf.state import FleetState, forward_unit_vector
 from atm_dnf.surveillance.tracks import TrackTable
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atm_dnf.dnf.control import ControlGains, NormalisedInputs, dnf_commands
-from atm_dnf.dnf.potential import (
+from atm_dnf.planners.dnf.control import ControlGains, NormalisedInputs, dnf_commands
+from atm_dnf.planners.dnf.potential import (
     PotentialParams,
     evaluate_potential,
     potential_context,

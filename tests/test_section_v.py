@@ -31,9 +31,9 @@ import pandas as pd
 import pytest
 
 from atm_dnf.paths import scenarios_dir
-from atm_dnf.runfolder import write_run_folder
+from atm_dnf.run.folder import write_run_folder
+from atm_dnf.run.simulation import RunResult, Simulation
 from atm_dnf.scenario.loader import load_scenario
-from atm_dnf.simulation import RunResult, Simulation
 from atm_dnf.state import forward_unit_vector, wrap_angle
 
 CLEARANCE = 0.1  # [m] 2 r of the paper

@@ -14,11 +14,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from atm_dnf.comparison import run_comparison
 from atm_dnf.paths import scenarios_dir
-from atm_dnf.runfolder import summarise_pairs
+from atm_dnf.run.comparison import run_comparison
+from atm_dnf.run.folder import summarise_pairs
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.loader import load_scenario
-from atm_dnf.simulation import Simulation
 
 pytestmark = pytest.mark.slow
 

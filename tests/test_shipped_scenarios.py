@@ -2,7 +2,7 @@
 
 For each ``scenarios/*.toml`` flown on the kinematic model: no pair closer than
 its clearance, no agent leaves the workspace, every agent arrives (the
-arrival tolerances of ``atm_dnf.run_summary``) within the scenario's duration.
+arrival tolerances of ``atm_dnf.run.summary``) within the scenario's duration.
 JSBSim scenarios are covered by the 6-DOF tests.
 """
 
@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 
 from atm_dnf.paths import scenarios_dir
-from atm_dnf.runfolder import summarise_pairs, summary_frame
+from atm_dnf.run.folder import summarise_pairs, summary_frame
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.loader import load_scenario
-from atm_dnf.simulation import Simulation
 
 
 def _kinematic_scenarios() -> list[Path]:

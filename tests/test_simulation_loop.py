@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from atm_dnf.dnf.capture import CaptureRule, hold_goal_commands
 from atm_dnf.dynamics.kinematic import KinematicModel
-from atm_dnf.observation import Observation, ObservationBuilder, build_observations
+from atm_dnf.planners.observation import Observation, ObservationBuilder, build_observations
+from atm_dnf.run.capture import CaptureRule, hold_goal_commands
 from atm_dnf.state import AZIMUTH, Commands, Envelope, FleetState, forward_unit_vector, wrap_angle
 from atm_dnf.surveillance.tracks import IdealSurveillance, TrackTable, TruthTracks
 

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from atm_dnf.paths import scenarios_dir
-from atm_dnf.runfolder import read_run_folder, summarise_pairs, summary_frame, write_run_folder
+from atm_dnf.run.folder import read_run_folder, summarise_pairs, summary_frame, write_run_folder
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.scenario.writer import scenario_to_toml
-from atm_dnf.simulation import Simulation
 from atm_dnf.transport.coordinator import run_udp
 
 SAME_AS_MEMORY_M = 1e-6  # [m] UDP vs in-memory: same draws, same order; rounding only

@@ -49,7 +49,7 @@ def add_parser(subparsers: Any) -> None:
 def execute(args: argparse.Namespace) -> int:
     """Run the ``compare`` subcommand; returns the exit code."""
     from atm_dnf.cli.run import load_with_overrides
-    from atm_dnf.comparison import run_comparison
+    from atm_dnf.run.comparison import run_comparison
 
     scenario = load_with_overrides(args.scenario, model="jsbsim", seed=args.seed)
     out = args.out if args.out is not None else Path("runs") / f"{scenario.name}_compare"

@@ -67,7 +67,7 @@ def default_out_dir(scenario: Scenario, model_overridden: bool) -> Path:
 
 def execute(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns the exit code."""
-    from atm_dnf.runner import execute_run
+    from atm_dnf.run.execute import execute_run
 
     scenario = load_with_overrides(args.scenario, model=args.model, seed=args.seed)
     out = args.out if args.out is not None else default_out_dir(scenario, args.model is not None)

@@ -70,7 +70,7 @@ class PlannerParams:
     u_bound: float = 5.0  # [world radii / s] bound on |u| (guard for P -> 0)
     capture_radius_m: float | None = None  # flyable policy; default from the profile
     capture_heading_deg: float = 45.0  # flyable policy: azimuth tolerance at capture
-    # baselines (atm_dnf/baselines.py): resolver = "none" | "mvp"
+    # baselines (atm_dnf/planners/baselines.py): resolver = "none" | "mvp"
     cruise_speed: float = 0.5  # [world radii / s] baseline speed of an agent starting at rest
     approach_gain_hz: float = 4.0  # [1/s] baselines fly at most gain x distance to the goal
     mvp_lookahead_s: float = 300.0  # [s] MVP conflict detection look-ahead (BlueSky default)

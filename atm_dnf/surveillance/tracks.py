@@ -101,7 +101,7 @@ class TruthTracks:
     Stands for ``TrackTable.from_truth(truth, radius_m)`` without building the
     (N, N) table: a caller that needs only each agent's neighbour slots can
     gather them from ``truth`` directly
-    (:meth:`atm_dnf.observation.ObservationBuilder.from_truth`).
+    (:meth:`atm_dnf.planners.observation.ObservationBuilder.from_truth`).
 
     Attributes
     ----------

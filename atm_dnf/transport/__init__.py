@@ -2,6 +2,6 @@
 
 ``surveillance.transport = "udp"``: one OS process per aircraft on loopback
 (:mod:`atm_dnf.transport.coordinator` starts and clocks them,
-:mod:`atm_dnf.transport.worker` is one aircraft, :mod:`atm_dnf.transport.link`
+:mod:`atm_dnf.transport.aircraft_process` is one aircraft, :mod:`atm_dnf.transport.link`
 its radio).
 """

@@ -1,14 +1,14 @@
 """The UDP transport: one OS process per aircraft, clocked in lock-step.
 
-Where it sits: :func:`atm_dnf.runner.execute_run` calls :func:`run_udp` when
+Where it sits: :func:`atm_dnf.run.execute.execute_run` calls :func:`run_udp` when
 a scenario has ``surveillance.kind = "mavlink"`` and ``transport = "udp"``;
-the result is an ordinary :class:`~atm_dnf.simulation.RunResult`, written to
+the result is an ordinary :class:`~atm_dnf.run.simulation.RunResult`, written to
 the usual run folder (states, summary with message statistics, events,
 ``traffic.tlog`` of every packet sent).
 
 Processes: ``multiprocessing`` with the ``spawn`` start method (a fresh
 interpreter each, no inherited state). Each aircraft process
-(:mod:`atm_dnf.transport.worker`) binds a UDP socket on 127.0.0.1, runs its
+(:mod:`atm_dnf.transport.aircraft_process`) binds a UDP socket on 127.0.0.1, runs its
 own planner and flight model and knows only its own start and goal; aircraft
 exchange nothing but MAVLink datagrams.
 
@@ -41,11 +41,11 @@ from typing import Any
 import numpy as np
 
 from atm_dnf.errors import InputError, problem
+from atm_dnf.run.simulation import RunEvent, RunResult
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.simulation import RunEvent, RunResult
 from atm_dnf.state import FleetState
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, TrackTable
-from atm_dnf.transport.worker import WorkerConfig, own_scenario, worker_main
+from atm_dnf.transport.aircraft_process import WorkerConfig, own_scenario, worker_main
 
 SyncHook = Callable[[int, dict[str, int]], None]
 

@@ -1,8 +1,8 @@
 """One aircraft's radio in the UDP transport: MAVLink datagrams out, tracks in.
 
-Where it sits: inside an aircraft's own process (:mod:`atm_dnf.transport.worker`)
+Where it sits: inside an aircraft's own process (:mod:`atm_dnf.transport.aircraft_process`)
 a :class:`WorkerLink` is the :class:`~atm_dnf.surveillance.tracks.Surveillance`
-of a one-aircraft :class:`~atm_dnf.simulation.Simulation`. It sends its
+of a one-aircraft :class:`~atm_dnf.run.simulation.Simulation`. It sends its
 aircraft's broadcasts to the other processes as UDP datagrams on loopback and
 builds the aircraft's single track row from the datagrams it receives. Nothing
 but MAVLink bytes travels between aircraft.

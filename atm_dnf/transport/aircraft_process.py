@@ -6,7 +6,7 @@ scenario's settings, the public registry of the fleet (names, system ids,
 protected radii) and its OWN start and goal only: it builds a one-aircraft
 scenario, its own flight model and planner, and a
 :class:`~atm_dnf.transport.link.WorkerLink` as surveillance, runs the usual
-:class:`~atm_dnf.simulation.Simulation` loop, and sends its log back over the
+:class:`~atm_dnf.run.simulation.Simulation` loop, and sends its log back over the
 control pipe when done.
 
 Control messages to the coordinator: ``("hello", index, port, pid)``, then
@@ -65,7 +65,7 @@ def worker_main(config: WorkerConfig, conn: Connection) -> None:
 
 
 def _run(config: WorkerConfig, conn: Connection) -> None:
-    from atm_dnf.simulation import Simulation
+    from atm_dnf.run.simulation import Simulation
     from atm_dnf.transport.link import WorkerLink
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

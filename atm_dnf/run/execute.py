@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from atm_dnf.runfolder import write_run_folder
+from atm_dnf.run.folder import write_run_folder
+from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.simulation import Simulation
 
 EXIT_OK = 0
 EXIT_RUN_FAILED = 3

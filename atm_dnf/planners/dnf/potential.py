@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from atm_dnf.dnf.collision import (
+from atm_dnf.planners.dnf.collision import (
     CollisionValue,
     product_form,
     relations_form,
@@ -171,7 +171,7 @@ class PotentialContext(NamedTuple):
 
     The agent's radius, goal and neighbour radii do not move when the
     positions are displaced (the d/dt phi_nh difference of
-    :mod:`atm_dnf.dnf.control`), so the terms built from them alone are
+    :mod:`atm_dnf.planners.dnf.control`), so the terms built from them alone are
     computed once. Build with :func:`potential_context`.
 
     Attributes

@@ -21,9 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from atm_dnf.batch.progress import ProgressBar
-from atm_dnf.batch.study import RunSpec, Study
-from atm_dnf.batch.worker import (
+from atm_dnf.batch.job import (
     RUNS,
     TMP_PREFIX,
     PostProcess,
@@ -32,6 +30,8 @@ from atm_dnf.batch.worker import (
     record_failure,
     run_one,
 )
+from atm_dnf.batch.progress import ProgressBar
+from atm_dnf.batch.study import RunSpec, Study
 
 PLAN = "batch_plan.json"
 
@@ -116,7 +116,7 @@ def run_batch(
     scheduler : str, optional
         Dask scheduler address (``tcp://host:port``).
     post : callable, optional
-        Per-run metrics computed in the worker (see :mod:`atm_dnf.batch.worker`).
+        Per-run metrics computed in the worker (see :mod:`atm_dnf.batch.job`).
     progress : ProgressBar, optional
     retry_failed : bool
         Run again the runs recorded as failed.

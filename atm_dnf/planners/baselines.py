@@ -1,6 +1,6 @@
 """Baseline resolvers in the DNF's harness: "none" and the Modified Voltage Potential.
 
-Both implement the :class:`~atm_dnf.observation.Planner` protocol: commands
+Both implement the :class:`~atm_dnf.planners.observation.Planner` protocol: commands
 are a function of each agent's own row of the :class:`Observation` (its own
 state and goal, its received tracks), vectorised over the agent axis and
 never reduced across it. They produce the paper's command (u, omega) by
@@ -65,7 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atm_dnf.observation import Observation, PlanOutput
+from atm_dnf.planners.observation import Observation, PlanOutput
 from atm_dnf.scenario.model import PlannerParams, Scenario
 from atm_dnf.state import AZIMUTH, BANK, ELEVATION, FloatArray, forward_unit_vector, wrap_angle
 

@@ -12,7 +12,7 @@ Speed policies:
   direction of Phi (sgn(p_i) fixed to -1) and u is clamped to the agent's
   speed envelope [min_speed, max_speed] (a negative raw u becomes the minimum
   speed). Rate and angle limits are applied by the flight model's envelope
-  clipping; capture at the goal by :mod:`atm_dnf.dnf.capture`.
+  clipping; capture at the goal by :mod:`atm_dnf.run.capture`.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atm_dnf.dnf.control import ControlGains, NormalisedInputs, dnf_commands, unit_vectors
-from atm_dnf.dnf.potential import PotentialParams
-from atm_dnf.observation import Observation, PlanOutput
+from atm_dnf.planners.dnf.control import ControlGains, NormalisedInputs, dnf_commands, unit_vectors
+from atm_dnf.planners.dnf.potential import PotentialParams
+from atm_dnf.planners.observation import Observation, PlanOutput
 from atm_dnf.scenario.model import PlannerParams, Scenario
 
 

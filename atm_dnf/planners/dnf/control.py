@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atm_dnf.dnf.potential import (
+from atm_dnf.planners.dnf.potential import (
     PotentialContext,
     PotentialParams,
     potential_context,

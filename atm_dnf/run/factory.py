@@ -10,7 +10,7 @@ import numpy as np
 
 from atm_dnf.dynamics.base import FlightModel
 from atm_dnf.dynamics.kinematic import KinematicModel
-from atm_dnf.observation import Planner
+from atm_dnf.planners.observation import Planner
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import Envelope
 from atm_dnf.surveillance.tracks import IdealSurveillance, Surveillance
@@ -59,11 +59,11 @@ def make_planner(scenario: Scenario) -> Planner:
     """The resolver named by ``scenario.planner.resolver``."""
     resolver = scenario.planner.resolver
     if resolver == "dnf":
-        from atm_dnf.dnf.planner import DNFPlanner
+        from atm_dnf.planners.dnf.planner import DNFPlanner
 
         return DNFPlanner.from_scenario(scenario)
     if resolver in ("none", "mvp"):
-        from atm_dnf.baselines import make_baseline_planner
+        from atm_dnf.planners.baselines import make_baseline_planner
 
         return make_baseline_planner(scenario)
     raise ValueError(f"unknown resolver {resolver!r}")

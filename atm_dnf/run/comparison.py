@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from atm_dnf.dynamics.kinematic import KinematicModel
-from atm_dnf.factory import make_envelope
-from atm_dnf.observation import Observation, PlanOutput
-from atm_dnf.runfolder import write_run_folder
+from atm_dnf.planners.observation import Observation, PlanOutput
+from atm_dnf.run.factory import make_envelope
+from atm_dnf.run.folder import write_run_folder
+from atm_dnf.run.simulation import RunResult, Simulation
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.simulation import RunResult, Simulation
 from atm_dnf.state import Commands, FleetState
 
 KINEMATIC_DIR, JSBSIM_DIR, OPEN_LOOP_DIR = "kinematic", "jsbsim", "jsbsim_open_loop"

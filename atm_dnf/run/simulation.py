@@ -1,7 +1,7 @@
 """The simulation loop: surveillance -> planner per aircraft -> flight model -> log.
 
 Construct, then :meth:`Simulation.run`, then write files
-(:func:`atm_dnf.runfolder.write_run_folder`): three separate calls. All
+(:func:`atm_dnf.run.folder.write_run_folder`): three separate calls. All
 state lives in the Simulation instance; time is ``tick / physics_hz``, never an
 accumulated float. Rates divide ``physics_hz`` (the loader checks it).
 
@@ -29,16 +29,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from atm_dnf.dnf.capture import CaptureRule, hold_goal_commands
 from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
-from atm_dnf.factory import (
+from atm_dnf.planners.observation import ObservationBuilder, Planner
+from atm_dnf.run.capture import CaptureRule, hold_goal_commands
+from atm_dnf.run.factory import (
     agent_radii,
     make_envelope,
     make_flight_model,
     make_planner,
     make_surveillance,
 )
-from atm_dnf.observation import ObservationBuilder, Planner
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import BoolArray, Commands, Envelope, FleetState, FloatArray
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance

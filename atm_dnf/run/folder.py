@@ -29,7 +29,8 @@ import numpy as np
 import pandas as pd
 
 from atm_dnf import __version__
-from atm_dnf.run_summary import (
+from atm_dnf.run.simulation import RunResult
+from atm_dnf.run.summary import (
     arrival_tolerances,
     separation_events,
     summarise_agents,
@@ -37,7 +38,6 @@ from atm_dnf.run_summary import (
 )
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.scenario.writer import scenario_to_toml
-from atm_dnf.simulation import RunResult
 
 STATE_COLUMNS = [
     "t_s", "agent", "x_m", "y_m", "z_m", "bank_rad", "elevation_rad", "azimuth_rad",

@@ -68,7 +68,7 @@ def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[s
     post : callable, optional
         Metrics of the run folder, stored in the record.
     """
-    from atm_dnf.runner import execute_run
+    from atm_dnf.run.execute import execute_run
 
     final = final_dir(out, spec.run_id)
     existing = read_record(final)
