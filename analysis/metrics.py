@@ -1,7 +1,7 @@
 """Airspace metrics of one run, computed from its run folder's tables only.
 
 Pipeline position: ``run folder --analysis--> metrics`` (the batch reports
-collect them). Inputs are the DataFrames of :mod:`atm_dnf.run.folder`
+collect them). Inputs are the DataFrames of :mod:`atm_dnf.run.reader`
 (``states.csv``, ``summary.csv``) and the manifest's resolved scenario; the
 simulator is never imported.
 
@@ -11,8 +11,11 @@ Definitions (NED frame: horizontal = (x, y), vertical = z):
   horizontal distance, vertical distance ``|dz|``. Minima are taken over
   the log samples where both aircraft are active *and* over the straight
   segments between consecutive samples (closed-form closest approach of
-  linear relative motion), so two straight tracks give their exact closest
-  approach whatever the log rate.
+  linear relative motion), so two straight trajectories give their exact closest
+  approach whatever the log rate. The 3D minimum is ``closest_approach_m``
+  (at ``time_of_closest_approach_s``, interpolated); it is never above
+  ``pairs.csv``'s ``min_distance_m``, which is the minimum over the log
+  samples only (:func:`atm_dnf.run.summary.summarise_pairs`).
 * **loss of separation** against a minimum (H, V): horizontal < H *and*
   vertical < V; against the DNF clearance: 3D distance < r_a + r_b. An
   *event* is a maximal run of consecutive log samples in loss; its
@@ -82,7 +85,7 @@ MINIMA: Mapping[str, SeparationMinimum] = MappingProxyType(
 
 
 @dataclass(frozen=True)
-class Tracks:
+class Trajectories:
     """``states.csv`` as arrays (T log samples x N agents).
 
     Attributes
@@ -115,7 +118,9 @@ class Tracks:
         return np.append(np.diff(self.t_s), 0.0)
 
 
-def tracks_from_states(states: pd.DataFrame, agents: Sequence[str] | None = None) -> Tracks:
+def trajectories_from_states(
+    states: pd.DataFrame, agents: Sequence[str] | None = None
+) -> Trajectories:
     """Reshape ``states.csv`` (time-major, one row per (time, agent)) into arrays.
 
     Parameters
@@ -145,7 +150,7 @@ def tracks_from_states(states: pd.DataFrame, agents: Sequence[str] | None = None
     omega = np.stack(
         [col(f"omega_{k}_radps", 0.0) for k in ("bank", "elevation", "azimuth")], axis=-1
     )
-    return Tracks(
+    return Trajectories(
         t_s=t,
         agents=ids,
         position_m=pos,
@@ -188,26 +193,26 @@ def _events(mask: np.ndarray) -> int:
 
 
 def pair_metrics(
-    tracks: Tracks,
+    trajectories: Trajectories,
     radius_m: Mapping[str, float],
     minima: Sequence[SeparationMinimum] = tuple(MINIMA.values()),
 ) -> pd.DataFrame:
     """One row per pair of agents: separation minima and losses of separation.
 
-    Columns: ``agent_a, agent_b, clearance_m, min_distance_m, time_of_min_s,
+    Columns: ``agent_a, agent_b, clearance_m, closest_approach_m, time_of_closest_approach_s,
     min_horizontal_m, min_vertical_m`` and, for every minimum ``<name>``,
     ``los_<name>_count, los_<name>_duration_s, los_<name>_severity``.
     """
     rows = []
-    n = len(tracks.agents)
-    dt = tracks.dt_s
-    t = tracks.t_s
+    n = len(trajectories.agents)
+    dt = trajectories.dt_s
+    t = trajectories.t_s
     for a in range(n):
         for b in range(a + 1, n):
-            ida, idb = tracks.agents[a], tracks.agents[b]
+            ida, idb = trajectories.agents[a], trajectories.agents[b]
             clearance = float(radius_m[ida]) + float(radius_m[idb])
-            rel = tracks.position_m[:, b] - tracks.position_m[:, a]
-            ok = tracks.active[:, a] & tracks.active[:, b]
+            rel = trajectories.position_m[:, b] - trajectories.position_m[:, a]
+            ok = trajectories.active[:, a] & trajectories.active[:, b]
             rel = np.where(ok[:, None], rel, 0.0)
             d_min, k_min = _segment_min(rel, ok)
             h_min, _ = _segment_min(rel[:, :2], ok)
@@ -222,8 +227,8 @@ def pair_metrics(
                 "agent_a": ida,
                 "agent_b": idb,
                 "clearance_m": clearance,
-                "min_distance_m": d_min if math.isfinite(d_min) else math.nan,
-                "time_of_min_s": t_min,
+                "closest_approach_m": d_min if math.isfinite(d_min) else math.nan,
+                "time_of_closest_approach_s": t_min,
                 "min_horizontal_m": h_min if math.isfinite(h_min) else math.nan,
                 "min_vertical_m": v_min if math.isfinite(v_min) else math.nan,
             }
@@ -246,7 +251,7 @@ def pair_metrics(
 
 
 def agent_metrics(
-    tracks: Tracks,
+    trajectories: Trajectories,
     goal_m: Mapping[str, Sequence[float]],
     summary: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
@@ -254,13 +259,13 @@ def agent_metrics(
 
     Parameters
     ----------
-    tracks : Tracks
+    trajectories : Trajectories
     goal_m : mapping agent -> 3 floats
         Goal positions, NED [m].
     summary : DataFrame, optional
         ``summary.csv`` (``arrived``, ``arrival_time_s``).
     """
-    dt = tracks.dt_s
+    dt = trajectories.dt_s
     arrived: dict[str, bool] = {}
     arrival: dict[str, float] = {}
     if summary is not None and "agent" in summary:
@@ -268,16 +273,16 @@ def agent_metrics(
             arrived[str(r["agent"])] = bool(r.get("arrived", False))
             arrival[str(r["agent"])] = float(r.get("arrival_time_s", math.nan))
     rows = []
-    for i, ident in enumerate(tracks.agents):
-        act = tracks.active[:, i]
-        pos = tracks.position_m[:, i]
+    for i, ident in enumerate(trajectories.agents):
+        act = trajectories.active[:, i]
+        pos = trajectories.position_m[:, i]
         seg = act[:-1]
         step = np.linalg.norm(np.diff(np.where(act[:, None], pos, 0.0), axis=0), axis=-1)
         path = float(np.sum(step[seg & act[1:]]))
         first = int(np.argmax(act)) if act.any() else 0
         straight = float(np.linalg.norm(np.asarray(goal_m[ident], dtype=float) - pos[first]))
-        omega2 = np.sum(tracks.omega_radps[:, i] ** 2, axis=-1)
-        du = np.abs(np.diff(tracks.u_mps[:, i]))
+        omega2 = np.sum(trajectories.omega_radps[:, i] ** 2, axis=-1)
+        du = np.abs(np.diff(trajectories.u_mps[:, i]))
         ok_arrived = arrived.get(ident, False)
         rows.append(
             {
@@ -289,7 +294,7 @@ def agent_metrics(
                 "path_stretch": path / straight if straight > 0 else math.nan,
                 "effort_omega_rad2ps": float(np.sum((omega2 * dt)[act])),
                 "effort_speed_mps": float(np.sum(du[seg & act[1:]])),
-                "time_saturated_s": float(np.sum(dt[act & tracks.saturated[:, i]])),
+                "time_saturated_s": float(np.sum(dt[act & trajectories.saturated[:, i]])),
             }
         )
     return pd.DataFrame(rows)
@@ -370,13 +375,15 @@ def run_metrics(
     """
     radius, goal = scenario_agents(manifest)
     ids = [str(a["id"]) for a in manifest["scenario"]["agents"]]
-    tracks = tracks_from_states(states, ids)
-    pairs = pair_metrics(tracks, radius, minima)
-    agents = agent_metrics(tracks, goal, summary)
+    trajectories = trajectories_from_states(states, ids)
+    pairs = pair_metrics(trajectories, radius, minima)
+    agents = agent_metrics(trajectories, goal, summary)
     out: dict[str, float] = {}
     if len(pairs):
-        out["min_separation_m"] = float(pairs["min_distance_m"].min())
-        out["min_separation_norm"] = float((pairs["min_distance_m"] / pairs["clearance_m"]).min())
+        out["min_separation_m"] = float(pairs["closest_approach_m"].min())
+        out["min_separation_norm"] = float(
+            (pairs["closest_approach_m"] / pairs["clearance_m"]).min()
+        )
         out["min_horizontal_m"] = float(pairs["min_horizontal_m"].min())
         out["min_vertical_m"] = float(pairs["min_vertical_m"].min())
     else:
@@ -402,7 +409,7 @@ def run_metrics(
     out["effort_speed_mps"] = _mean(agents["effort_speed_mps"])
     out["time_saturated_s"] = float(agents["time_saturated_s"].sum())
     out.update(link_metrics(summary))
-    out["simulated_time_s"] = float(tracks.t_s[-1]) if len(tracks.t_s) else 0.0
+    out["simulated_time_s"] = float(trajectories.t_s[-1]) if len(trajectories.t_s) else 0.0
     return out
 
 

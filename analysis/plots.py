@@ -13,8 +13,6 @@ the paper's Figs. 4-7.
 from __future__ import annotations
 
 import itertools
-import json
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,10 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-try:  # Python 3.11+
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+from atm_dnf.run.reader import read_run_folder
 
 __all__ = [
     "plot_pair_distances",
@@ -304,65 +299,9 @@ def plot_phi_and_v(
     return _save(fig, out_path, dpi)
 
 
-def _read_manifest(run_dir: Path) -> dict[str, Any]:
-    path = run_dir / "manifest.json"
-    if not path.is_file():
-        return {}
-    data = json.loads(path.read_text(encoding="utf-8"))
-    return data if isinstance(data, dict) else {}
-
-
-def _scenario_table(run_dir: Path, manifest: Mapping[str, Any]) -> Mapping[str, Any]:
-    """The resolved scenario as a table: from the manifest, else ``scenario.toml``."""
-    scenario = manifest.get("scenario")
-    if isinstance(scenario, Mapping):
-        return scenario
-    if isinstance(scenario, str):
-        try:
-            return tomllib.loads(scenario)
-        except tomllib.TOMLDecodeError:
-            pass
-    path = run_dir / "scenario.toml"
-    if path.is_file():
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    return {}
-
-
 def goals_of_run(run_dir: str | Path) -> dict[str, tuple[float, float, float]]:
     """Agent id -> goal (NED [m]) from the run folder's resolved scenario ({} if none)."""
-    run_dir = Path(run_dir)
-    table = _scenario_table(run_dir, _read_manifest(run_dir))
-    goals: dict[str, tuple[float, float, float]] = {}
-    for agent in table.get("agents", ()) or ():
-        if isinstance(agent, Mapping) and "id" in agent and "goal_m" in agent:
-            g = agent["goal_m"]
-            goals[str(agent["id"])] = (float(g[0]), float(g[1]), float(g[2]))
-    return goals
-
-
-def _world_radius(run_dir: Path) -> float | None:
-    world = _scenario_table(run_dir, _read_manifest(run_dir)).get("world", {})
-    radius = world.get("radius_m") if isinstance(world, Mapping) else None
-    return float(radius) if isinstance(radius, (int, float)) and math.isfinite(radius) else None
-
-
-def _clearances(run_dir: Path) -> dict[tuple[str, str], float]:
-    """Clearance per pair from ``pairs.csv``, else r_a + r_b of the resolved scenario."""
-    path = run_dir / "pairs.csv"
-    if not path.is_file():
-        agents = _scenario_table(run_dir, _read_manifest(run_dir)).get("agents", ()) or ()
-        radii = {
-            str(a["id"]): float(a["radius_m"])
-            for a in agents
-            if isinstance(a, Mapping) and "id" in a and "radius_m" in a
-        }
-        return {(a, b): radii[a] + radii[b] for a, b in itertools.combinations(radii, 2)}
-    pairs = pd.read_csv(path, dtype={"agent_a": str, "agent_b": str})
-    clearance = pairs["clearance_m"].to_numpy(dtype=float)
-    return {
-        (str(a), str(b)): float(c)
-        for a, b, c in zip(pairs["agent_a"], pairs["agent_b"], clearance, strict=True)
-    }
+    return read_run_folder(run_dir).goals_m()
 
 
 def plot_run_folder(run_dir: str | Path, *, dpi: int = DEFAULT_DPI) -> list[Path]:
@@ -378,15 +317,16 @@ def plot_run_folder(run_dir: str | Path, *, dpi: int = DEFAULT_DPI) -> list[Path
         two agents) and ``phi_v.png``.
     """
     run_dir = Path(run_dir)
-    states = pd.read_csv(run_dir / "states.csv", dtype={"agent": str})
+    folder = read_run_folder(run_dir)
+    states = folder.states
     plots = run_dir / "plots"
-    name = str(_scenario_table(run_dir, _read_manifest(run_dir)).get("name", run_dir.name))
+    name = folder.name
     out = [
         plot_trajectories_3views(
             states,
-            goals_of_run(run_dir),
+            folder.goals_m(),
             plots / "trajectories.png",
-            world_radius_m=_world_radius(run_dir),
+            world_radius_m=folder.world_radius_m(),
             title=f"{name}: trajectories",
             dpi=dpi,
         )
@@ -395,7 +335,7 @@ def plot_run_folder(run_dir: str | Path, *, dpi: int = DEFAULT_DPI) -> list[Path
         out.append(
             plot_pair_distances(
                 states,
-                _clearances(run_dir),
+                folder.clearances_m(),
                 plots / "pair_distances.png",
                 title=f"{name}: pairwise centre distances",
                 dpi=dpi,

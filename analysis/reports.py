@@ -34,6 +34,7 @@ import pandas as pd
 from scipy import stats
 
 from analysis.metrics import MINIMA, model_deviation, run_metrics
+from atm_dnf.run.reader import is_complete, read_batch_record, read_run_folder, read_table
 
 SUMMARY = "batch_summary.csv"
 GROUPS = "batch_groups.csv"
@@ -43,8 +44,6 @@ NOT_METRICS = {"run_id", "status", "reason", "wall_time_s", *LABELS}
 
 def folder_metrics(folder: Path) -> dict[str, float]:
     """Metrics of one run folder (the batch worker's post-processing step)."""
-    from atm_dnf.run.folder import read_run_folder
-
     run = read_run_folder(folder)
     out = run_metrics(run.states, run.summary, run.manifest)
     out["guard_activations"] = float(run.manifest.get("guard_activations", 0))
@@ -71,9 +70,8 @@ def collect(out: Path) -> pd.DataFrame:
     rows = []
     for ident in ids:
         folder = runs / ident
-        try:
-            record = json.loads((folder / "batch_run.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+        record = read_batch_record(folder)
+        if not record:
             continue
         row: dict[str, Any] = {"run_id": ident}
         labels = record.get("labels", {})
@@ -87,7 +85,7 @@ def collect(out: Path) -> pd.DataFrame:
         row["reason"] = record.get("reason", "")
         row["wall_time_s"] = record.get("wall_time_s")
         metrics = record.get("metrics") or {}
-        if not metrics and (folder / "manifest.json").is_file():
+        if not metrics and is_complete(folder):
             try:
                 metrics = folder_metrics(folder)
             except Exception:  # a broken partial folder: keep the row without metrics
@@ -134,9 +132,9 @@ def _add_model_deviation(df: pd.DataFrame, out: Path, grid_keys: list[str]) -> p
         if m != "jsbsim" or k not in kin:
             continue
         try:
-            a = pd.read_csv(out / "runs" / str(df.at[kin[k], "run_id"]) / "states.csv")
-            b = pd.read_csv(out / "runs" / str(df.at[i, "run_id"]) / "states.csv")
-        except OSError:
+            a = read_table(out / "runs" / str(df.at[kin[k], "run_id"]), "states")
+            b = read_table(out / "runs" / str(df.at[i, "run_id"]), "states")
+        except (OSError, ValueError):
             continue
         dev = model_deviation(a, b)
         if len(dev):

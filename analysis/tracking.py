@@ -53,7 +53,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from analysis.metrics import model_deviation
-from atm_dnf.run.folder import RunFolder, read_run_folder
+from atm_dnf.run.reader import RunFolder, is_complete, read_run_folder
 
 KINEMATIC, JSBSIM, OPEN_LOOP = "kinematic", "jsbsim", "jsbsim_open_loop"
 
@@ -331,11 +331,6 @@ def plot_deviation(series: Mapping[str, pd.DataFrame], path: Path, *, dpi: int =
     return _save(fig, path, dpi)
 
 
-def _goals(folder: RunFolder) -> dict[str, tuple[float, float, float]]:
-    agents = folder.manifest["scenario"]["agents"]
-    return {str(a["id"]): tuple(float(v) for v in a["goal_m"]) for a in agents}  # type: ignore[misc]
-
-
 def write_comparison(out_dir: str | Path, *, plots: bool = True, dpi: int = 100) -> Path:
     """Read ``out_dir/{kinematic,jsbsim[,jsbsim_open_loop]}``; write ``tracking.csv`` and figures.
 
@@ -347,7 +342,7 @@ def write_comparison(out_dir: str | Path, *, plots: bool = True, dpi: int = 100)
     out = Path(out_dir)
     kin = read_run_folder(out / KINEMATIC)
     jsb = read_run_folder(out / JSBSIM)
-    ol = read_run_folder(out / OPEN_LOOP) if (out / OPEN_LOOP / "manifest.json").is_file() else None
+    ol = read_run_folder(out / OPEN_LOOP) if is_complete(out / OPEN_LOOP) else None
     table = tracking_table(kin, jsb, ol)
     path = out / "tracking.csv"
     table.to_csv(path, index=False)
@@ -358,7 +353,7 @@ def write_comparison(out_dir: str | Path, *, plots: bool = True, dpi: int = 100)
             runs[OPEN_LOOP] = ol.states
             series[OPEN_LOOP] = deviation_series(kin.states, ol.states)
         plot_trajectory_overlay(
-            runs, _goals(kin), out / "plots" / "compare_trajectories.png", dpi=dpi
+            runs, kin.goals_m(), out / "plots" / "compare_trajectories.png", dpi=dpi
         )
         plot_deviation(series, out / "plots" / "compare_deviation.png", dpi=dpi)
     return path

@@ -14,7 +14,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pandas as pd
@@ -31,6 +31,8 @@ REPO = Path(__file__).resolve().parents[1]
 STUDY = scenarios_dir() / "studies" / "ci_conflicts.toml"
 WALL_COLUMNS = ["wall_time_s"]  # the only columns allowed to differ between two batches
 START_TIMEOUT_S = 120.0  # [s] generous: the machine may be shared
+KILL_AFTER = 3  # published runs before the SIGKILL (of 24)
+POLL_S = 0.02  # [s] polling period of a wait for a condition
 
 
 def _env() -> dict[str, str]:
@@ -59,9 +61,22 @@ def _stop(proc: subprocess.Popen[bytes], sig: int = signal.SIGTERM) -> None:
             proc.wait(timeout=30)
 
 
+def _wait_for(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+    """Poll ``condition`` until it holds; fail naming ``what`` after ``timeout_s`` [s]."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(POLL_S)
+
+
 @pytest.fixture(scope="module")
 def local_batch(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
-    """Run the study, SIGKILL it after a few runs, run it again to completion."""
+    """Run the study, SIGKILL it once KILL_AFTER runs are published, run it again to completion.
+
+    What was published is counted after the kill, from the folder itself, so the
+    count the rerun must skip is exact however many runs finished meanwhile.
+    """
     out = tmp_path_factory.mktemp("local") / "batch"
     first = subprocess.Popen(
         _batch_cmd(out, "--jobs", "2"),
@@ -71,17 +86,24 @@ def local_batch(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    deadline = time.monotonic() + START_TIMEOUT_S
     try:
-        while len(_published(out)) < 3 and time.monotonic() < deadline and first.poll() is None:
-            time.sleep(0.02)
-        done_at_kill = len(_published(out))
+        _wait_for(
+            lambda: len(_published(out)) >= KILL_AFTER or first.poll() is not None,
+            START_TIMEOUT_S,
+            f"{KILL_AFTER} published runs",
+        )
     finally:
         _stop(first, signal.SIGKILL)  # the whole group: the batch and its workers
+    done_at_kill = len(_published(out))
     second = subprocess.run(
         _batch_cmd(out, "--jobs", "2"), cwd=REPO, env=_env(), capture_output=True, text=True
     )
-    return {"out": out, "done_at_kill": done_at_kill, "second": second}
+    return {
+        "out": out,
+        "done_at_kill": done_at_kill,
+        "first_returncode": first.returncode,
+        "second": second,
+    }
 
 
 @pytest.mark.slow
@@ -91,7 +113,9 @@ def test_killed_batch_resumes_with_every_run_exactly_once(local_batch: dict) -> 
     planned = sorted(r.run_id for r in study.runs)
     second = local_batch["second"]
     assert second.returncode == 0, second.stderr
-    assert 3 <= local_batch["done_at_kill"] < len(planned)  # really killed part-way
+    # really killed part-way: by the signal, not by finishing, with runs published and runs left
+    assert local_batch["first_returncode"] == -signal.SIGKILL
+    assert KILL_AFTER <= local_batch["done_at_kill"] < len(planned)
     # the rerun skipped what was published before the kill and ran only the rest
     assert f"skipped {local_batch['done_at_kill']}" in second.stderr
     assert sorted(p.name for p in (out / "runs").iterdir()) == planned
@@ -138,9 +162,7 @@ def dask_cluster(tmp_path: Path) -> Iterator[str]:
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **common,
             )
         )  # fmt: skip
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while not info.is_file() and time.monotonic() < deadline:
-            time.sleep(0.05)
+        _wait_for(info.is_file, START_TIMEOUT_S, "the scheduler file")
         address = json.loads(info.read_text())["address"]
         for k in range(2):
             procs.append(

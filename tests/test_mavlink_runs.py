@@ -27,7 +27,8 @@ import pytest
 
 from atm_dnf.paths import scenarios_dir
 from atm_dnf.run.execute import execute_run
-from atm_dnf.run.folder import read_run_folder, summarise_pairs, summary_frame
+from atm_dnf.run.folder import summarise_pairs, summary_frame
+from atm_dnf.run.reader import read_run_folder
 from atm_dnf.run.simulation import RunResult, Simulation
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import IntruderSpec, Scenario

@@ -16,10 +16,10 @@ from analysis.metrics import (
     model_deviation,
     pair_metrics,
     run_metrics,
-    tracks_from_states,
+    trajectories_from_states,
 )
 
-EXACT = 1e-9  # [m] closed-form closest approach of straight tracks
+EXACT = 1e-9  # [m] closed-form closest approach of straight trajectories
 DT = 0.05  # [s] log period of the hand-built runs
 
 
@@ -51,11 +51,11 @@ def _crossing(dz: float) -> pd.DataFrame:
 
 
 def test_crossing_closest_approach_is_exact() -> None:
-    tracks = tracks_from_states(_crossing(0.3))
-    row = pair_metrics(tracks, {"A": 1.0, "B": 1.0}).iloc[0]
+    trajectories = trajectories_from_states(_crossing(0.3))
+    row = pair_metrics(trajectories, {"A": 1.0, "B": 1.0}).iloc[0]
     assert row["min_horizontal_m"] == pytest.approx(math.sqrt(2.0), abs=EXACT)
-    assert row["min_distance_m"] == pytest.approx(math.sqrt(2.0 + 0.09), abs=EXACT)
-    assert row["time_of_min_s"] == pytest.approx(11.0, abs=1e-9)
+    assert row["closest_approach_m"] == pytest.approx(math.sqrt(2.0 + 0.09), abs=EXACT)
+    assert row["time_of_closest_approach_s"] == pytest.approx(11.0, abs=1e-9)
     assert row["min_vertical_m"] == pytest.approx(0.3, abs=EXACT)
     assert row["clearance_m"] == 2.0
 
@@ -63,7 +63,7 @@ def test_crossing_closest_approach_is_exact() -> None:
 def test_clearance_loss_count_duration_severity() -> None:
     # dz = 0: |r|^2 = 2 + 2 u^2 (u = t - 11) < 4 for |u| < 1: one event of 2 s,
     # deepest intrusion 1 - sqrt(2) / 2 at u = 0
-    row = pair_metrics(tracks_from_states(_crossing(0.0)), {"A": 1.0, "B": 1.0}).iloc[0]
+    row = pair_metrics(trajectories_from_states(_crossing(0.0)), {"A": 1.0, "B": 1.0}).iloc[0]
     assert row["los_dnf_count"] == 1
     assert row["los_dnf_duration_s"] == pytest.approx(2.0, abs=DT)
     sampled_best = 1.0 - math.sqrt(2.0 + 2.0 * (DT / 2) ** 2) / 2.0  # nearest sample is DT/2 away
@@ -73,13 +73,17 @@ def test_clearance_loss_count_duration_severity() -> None:
 def test_cylinder_loss_needs_both_horizontal_and_vertical() -> None:
     cyl = SeparationMinimum("test", horizontal_m=1.8, vertical_m=0.5)
     # dz = 0.3 < 0.5: horizontal < 1.8 for 2 + 2u^2 < 3.24, i.e. |u| < sqrt(0.62)
-    row = pair_metrics(tracks_from_states(_crossing(0.3)), {"A": 0.1, "B": 0.1}, [cyl]).iloc[0]
+    row = pair_metrics(trajectories_from_states(_crossing(0.3)), {"A": 0.1, "B": 0.1}, [cyl]).iloc[
+        0
+    ]
     assert row["los_test_count"] == 1
     assert row["los_test_duration_s"] == pytest.approx(2.0 * math.sqrt(0.62), abs=DT)
     # severity: min(1 - h/H, 1 - v/V) at the closest point = 1 - sqrt(2)/1.8 (< 1 - 0.3/0.5)
     assert row["los_test_severity"] == pytest.approx(1.0 - math.sqrt(2.0) / 1.8, abs=1e-3)
     # dz = 0.6 >= 0.5: never a loss
-    row = pair_metrics(tracks_from_states(_crossing(0.6)), {"A": 0.1, "B": 0.1}, [cyl]).iloc[0]
+    row = pair_metrics(trajectories_from_states(_crossing(0.6)), {"A": 0.1, "B": 0.1}, [cyl]).iloc[
+        0
+    ]
     assert row["los_test_count"] == 0
     assert row["los_test_duration_s"] == 0.0
     assert row["los_test_severity"] == 0.0
@@ -99,9 +103,9 @@ def test_two_separate_events_are_counted_twice() -> None:
     t = DT * np.arange(401)
     a = np.zeros((len(t), 3))
     b = np.stack([3.0 - 2.0 * np.cos(2 * np.pi * t / 10.0), 0 * t, 0 * t], axis=1)
-    row = pair_metrics(tracks_from_states(_states(t, {"A": a, "B": b})), {"A": 1.0, "B": 1.0})
+    row = pair_metrics(trajectories_from_states(_states(t, {"A": a, "B": b})), {"A": 1.0, "B": 1.0})
     assert row.iloc[0]["los_dnf_count"] == 3  # t = 0 (distance 1), t = 10, t = 20
-    assert row.iloc[0]["min_distance_m"] == pytest.approx(1.0, abs=EXACT)
+    assert row.iloc[0]["closest_approach_m"] == pytest.approx(1.0, abs=EXACT)
 
 
 def test_inactive_aircraft_are_not_in_conflict() -> None:
@@ -110,9 +114,9 @@ def test_inactive_aircraft_are_not_in_conflict() -> None:
     b = np.stack([5.0 - 0.5 * t, 0 * t, 0 * t], axis=1)  # reaches A at t = 10
     active = {"B": t < 5.0}  # B left the encounter at t = 5 (distance 2.5)
     df = _states(t, {"A": a, "B": b}, active=active)
-    row = pair_metrics(tracks_from_states(df), {"A": 1.0, "B": 1.0}).iloc[0]
+    row = pair_metrics(trajectories_from_states(df), {"A": 1.0, "B": 1.0}).iloc[0]
     assert row["los_dnf_count"] == 0
-    assert row["min_distance_m"] == pytest.approx(5.0 - 0.5 * (5.0 - DT), abs=EXACT)
+    assert row["closest_approach_m"] == pytest.approx(5.0 - 0.5 * (5.0 - DT), abs=EXACT)
 
 
 def test_path_stretch_effort_and_saturation() -> None:
@@ -125,7 +129,7 @@ def test_path_stretch_effort_and_saturation() -> None:
     u = {"A": np.where(t < 3.0, 1.0, 2.0)}
     df = _states(t, {"A": pos}, omega_azimuth_radps=omega, saturated=sat, u_mps=u)
     summary = pd.DataFrame({"agent": ["A"], "arrived": [True], "arrival_time_s": [7.0]})
-    row = agent_metrics(tracks_from_states(df), {"A": [3.0, 4.0, 0.0]}, summary).iloc[0]
+    row = agent_metrics(trajectories_from_states(df), {"A": [3.0, 4.0, 0.0]}, summary).iloc[0]
     assert row["path_length_m"] == pytest.approx(7.0, abs=1e-9)
     assert row["straight_line_m"] == pytest.approx(5.0, abs=1e-12)
     assert row["path_stretch"] == pytest.approx(1.4, abs=1e-9)

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from atm_dnf.paths import scenarios_dir
-from atm_dnf.run.folder import read_run_folder, summarise_pairs, summary_frame, write_run_folder
+from atm_dnf.run.folder import summarise_pairs, summary_frame, write_run_folder
+from atm_dnf.run.reader import read_run_folder
 from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import Scenario
@@ -45,7 +46,7 @@ def test_seed_as_four_processes_resolves_and_matches_memory(tmp_path: Path):
     mem = Simulation(replace(sc, surveillance=replace(sc.surveillance, transport="memory"))).run()
     assert np.abs(udp.position_m - mem.position_m).max() <= SAME_AS_MEMORY_M
     assert udp.link_stats == mem.link_stats
-    assert len(udp.surveillance.tlog_bytes()) == len(mem.surveillance.tlog_bytes())
+    assert udp.tlog is not None and mem.tlog is not None and len(udp.tlog) == len(mem.tlog)
     folder = read_run_folder(write_run_folder(udp, tmp_path / "udp"))
     assert folder.manifest["status"] == "ok"
     assert (folder.summary["msgs_delivered"] == 2 * 1201 * 3).all()

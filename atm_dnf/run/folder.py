@@ -1,4 +1,4 @@
-"""The run folder: the files of ``docs/contracts.md`` written from a RunResult, and read back.
+"""The run folder's one writer: the files of ``docs/contracts.md`` written from a RunResult.
 
 | file | one row per |
 |---|---|
@@ -10,8 +10,9 @@
 | ``events.csv`` | event |
 | ``traffic.tlog`` | MAVLink packet (MAVLink surveillance only) |
 
-Plots are made from these files by :mod:`analysis.plots` (the CLI's job), so
-the run folder alone is enough to reproduce every figure.
+The one reader is :mod:`atm_dnf.run.reader` (light: it never imports the
+simulator). Plots are made from these files by :mod:`analysis.plots` (the
+CLI's job), so the run folder alone is enough to reproduce every figure.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ import dataclasses
 import json
 import math
 import platform
-from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -36,7 +36,6 @@ from atm_dnf.run.summary import (
     summarise_agents,
     summarise_pairs,
 )
-from atm_dnf.scenario.model import Scenario
 from atm_dnf.scenario.writer import scenario_to_toml
 
 STATE_COLUMNS = [
@@ -44,18 +43,6 @@ STATE_COLUMNS = [
     "u_mps", "omega_bank_radps", "omega_elevation_radps", "omega_azimuth_radps", "phi",
     "speed_mps", "active", "saturated", "guard_active", "lyapunov",
 ]  # fmt: skip
-
-
-@dataclass(frozen=True)
-class RunFolder:
-    """A run folder read back: the manifest and the four tables."""
-
-    path: Path
-    manifest: dict[str, Any]
-    states: pd.DataFrame
-    summary: pd.DataFrame
-    pairs: pd.DataFrame
-    events: pd.DataFrame
 
 
 def states_frame(result: RunResult) -> pd.DataFrame:
@@ -156,12 +143,6 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _surveillance_details(result: RunResult) -> Any:
-    """What the surveillance object reports of itself (kind, intruders, quantisation...)."""
-    describe = getattr(result.surveillance, "describe", None)
-    return _jsonable(describe()) if callable(describe) else None
-
-
 def manifest(result: RunResult) -> dict[str, Any]:
     """``manifest.json`` contents."""
     sc = result.scenario
@@ -178,7 +159,7 @@ def manifest(result: RunResult) -> dict[str, Any]:
         "wall_time_s": result.wall_time_s,
         "simulated_time_s": float(result.t_s[-1]) if len(result.t_s) else 0.0,
         "guard_activations": int(np.sum(result.guard_activations)),
-        "surveillance_details": _surveillance_details(result),
+        "surveillance_details": _jsonable(result.surveillance_details),
         "versions": package_versions(),
         "scenario": _jsonable(sc),
     }
@@ -199,29 +180,8 @@ def write_run_folder(result: RunResult, out_dir: str | Path) -> Path:
     )
     events_frame(result).to_csv(out / "events.csv", index=False)
     (out / "scenario.toml").write_text(scenario_to_toml(result.scenario), encoding="utf-8")
-    write_tlog = getattr(result.surveillance, "write_tlog", None)
-    if callable(write_tlog):
-        write_tlog(out / "traffic.tlog")
+    if result.tlog is not None:
+        (out / "traffic.tlog").write_bytes(result.tlog)
     # The manifest goes last: its presence marks a complete folder.
     (out / "manifest.json").write_text(json.dumps(manifest(result), indent=2), encoding="utf-8")
     return out
-
-
-def read_run_folder(path: str | Path) -> RunFolder:
-    """Read a run folder written by :func:`write_run_folder`."""
-    p = Path(path)
-    return RunFolder(
-        path=p,
-        manifest=json.loads((p / "manifest.json").read_text(encoding="utf-8")),
-        states=pd.read_csv(p / "states.csv"),
-        summary=pd.read_csv(p / "summary.csv"),
-        pairs=pd.read_csv(p / "pairs.csv"),
-        events=pd.read_csv(p / "events.csv", keep_default_na=False),
-    )
-
-
-def scenario_of(result_or_folder: RunResult | RunFolder) -> Scenario | dict[str, Any]:
-    """The scenario of a result, or the manifest's copy of it for a folder."""
-    if isinstance(result_or_folder, RunResult):
-        return result_or_folder.scenario
-    return dict(result_or_folder.manifest["scenario"])

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -52,6 +53,35 @@ class RunEvent:
     agent: str
     kind: str
     detail: str
+
+
+@runtime_checkable
+class DescribesItself(Protocol):
+    """A surveillance that reports its settings and totals for the manifest."""
+
+    def describe(self) -> dict[str, Any]:
+        """Settings and totals as a JSON-able table."""
+        ...
+
+
+@runtime_checkable
+class RecordsTraffic(Protocol):
+    """A surveillance that records every packet it transmits."""
+
+    def tlog_bytes(self) -> bytes:
+        """The packets in .tlog format."""
+        ...
+
+
+def surveillance_record(surveillance: Surveillance) -> tuple[bytes | None, dict[str, Any] | None]:
+    """(tlog bytes, description) of a surveillance at the end of a run, None for what it lacks.
+
+    The one place the run asks the surveillance object for its recording; the
+    :class:`RunResult` keeps plain data only.
+    """
+    tlog = surveillance.tlog_bytes() if isinstance(surveillance, RecordsTraffic) else None
+    details = surveillance.describe() if isinstance(surveillance, DescribesItself) else None
+    return tlog, details
 
 
 @dataclass
@@ -92,8 +122,12 @@ class RunResult:
     reason : str
     wall_time_s : float
     link_stats : list of LinkStatistics
-    surveillance : Surveillance or None
-        The surveillance object (its recording is written with the folder).
+    tlog : bytes or None
+        Every packet the surveillance transmitted, in .tlog format
+        (``traffic.tlog``); None for surveillance that sends no packets.
+    surveillance_details : dict or None
+        What the surveillance reported of itself at the end of the run (kind,
+        settings, totals), for the manifest; None if it reports nothing.
     capture_radius_m : ndarray, shape (N,), or None
         Capture radii of the flyable policy.
     model_diagnostics : dict of str to ndarray, shape (T, N)
@@ -120,7 +154,8 @@ class RunResult:
     reason: str = ""
     wall_time_s: float = 0.0
     link_stats: list[LinkStatistics] = field(default_factory=list)
-    surveillance: Surveillance | None = None
+    tlog: bytes | None = None
+    surveillance_details: dict[str, Any] | None = None
     capture_radius_m: FloatArray | None = None
     model_diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
 
@@ -220,6 +255,7 @@ class Simulation:
                     )
                 )
         link_stats = self.surveillance.statistics()
+        tlog, details = surveillance_record(self.surveillance)
         self.surveillance.close()
         return RunResult(
             scenario=self.scenario,
@@ -231,7 +267,8 @@ class Simulation:
             reason=reason,
             wall_time_s=time.perf_counter() - started,
             link_stats=link_stats,
-            surveillance=self.surveillance,
+            tlog=tlog,
+            surveillance_details=details,
             capture_radius_m=None if self.capture is None else self.capture.radius_m,
             model_diagnostics=buf.diagnostics_arrays(),
         )

@@ -93,5 +93,4 @@ def _run(config: WorkerConfig, conn: Connection) -> None:
         recv_timeout_s=config.recv_timeout_s,
     )
     result = Simulation(sc, surveillance=link).run()
-    result.surveillance = None  # holds a socket; the traffic travels in the payload
     conn.send(("done", {"result": result, **link.final_report()}))

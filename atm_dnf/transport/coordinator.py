@@ -35,7 +35,6 @@ import struct
 import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection, wait
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -43,52 +42,10 @@ import numpy as np
 from atm_dnf.errors import InputError, problem
 from atm_dnf.run.simulation import RunEvent, RunResult
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.state import FleetState
-from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, TrackTable
+from atm_dnf.surveillance.tracks import LinkStatistics
 from atm_dnf.transport.aircraft_process import WorkerConfig, own_scenario, worker_main
 
 SyncHook = Callable[[int, dict[str, int]], None]
-
-
-class RecordedTraffic(Surveillance):
-    """The traffic of a finished UDP run (for the run folder; cannot be flown).
-
-    Parameters
-    ----------
-    tlog : bytes
-        Every packet sent, in .tlog format, in time order.
-    stats : list of LinkStatistics
-        Per aircraft.
-    """
-
-    def __init__(self, tlog: bytes, stats: list[LinkStatistics]) -> None:
-        self._tlog = tlog
-        self._stats = stats
-
-    def reset(self, truth: FleetState, t_s: float) -> None:
-        raise RuntimeError("RecordedTraffic is a record of a finished run")
-
-    def update(self, tick: int, t_s: float, truth: FleetState) -> None:
-        raise RuntimeError("RecordedTraffic is a record of a finished run")
-
-    def tracks(self, t_s: float) -> TrackTable:
-        raise RuntimeError("RecordedTraffic is a record of a finished run")
-
-    def statistics(self) -> list[LinkStatistics]:
-        return list(self._stats)
-
-    def tlog_bytes(self) -> bytes:
-        """The merged .tlog contents."""
-        return self._tlog
-
-    def write_tlog(self, path: str | Path) -> Path:
-        """Write ``traffic.tlog``."""
-        out = Path(path)
-        out.write_bytes(self._tlog)
-        return out
-
-    def describe(self) -> dict[str, Any]:
-        return {"kind": "mavlink", "transport": "udp", "tlog_bytes": len(self._tlog)}
 
 
 def run_udp(
@@ -444,7 +401,8 @@ def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
         reason=reason,
         wall_time_s=wall_time_s,
         link_stats=stats,
-        surveillance=RecordedTraffic(tlog, stats),
+        tlog=tlog,
+        surveillance_details={"kind": "mavlink", "transport": "udp", "tlog_bytes": len(tlog)},
         capture_radius_m=capture_radius if has_capture else None,
         model_diagnostics=diagnostics,
     )
