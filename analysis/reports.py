@@ -161,14 +161,20 @@ def group_keys(df: pd.DataFrame) -> list[str]:
 
 
 def confidence_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
-    """Two-sided t interval of the mean of ``values`` (NaN for fewer than 2)."""
+    """Two-sided Student-t interval of the mean of ``values`` (NaN for fewer than 2).
+
+    :func:`scipy.stats.t.interval` with ``n - 1`` degrees of freedom around the
+    sample mean, scaled by the standard error ``s / sqrt(n)``.
+    """
     n = len(values)
     if n < 2:
         return math.nan, math.nan
-    mean = float(np.mean(values))
-    sem = float(np.std(values, ddof=1)) / math.sqrt(n)
-    half = float(stats.t.ppf(0.5 + level / 2.0, n - 1)) * sem
-    return mean - half, mean + half
+    sem = float(stats.sem(values))
+    if sem == 0.0:  # every value equal: the interval is the value itself
+        mean = float(np.mean(values))
+        return mean, mean
+    lo, hi = stats.t.interval(level, n - 1, loc=float(np.mean(values)), scale=sem)
+    return float(lo), float(hi)
 
 
 def groups(df: pd.DataFrame) -> pd.DataFrame:

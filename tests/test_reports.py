@@ -14,6 +14,7 @@ from analysis.batch_plots import plot_batch, wilson_interval
 from analysis.reports import collect, confidence_interval, groups, write_reports
 
 T_975_DOF2 = 4.302652729911275  # scipy.stats.t.ppf(0.975, 2), from tables: 4.303
+T_975_DOF9 = 2.262157162798205  # scipy.stats.t.ppf(0.975, 9), from tables: 2.262
 
 
 def _summary() -> pd.DataFrame:
@@ -109,3 +110,18 @@ def test_los_rate_against_latency_figure(tmp_path: Path) -> None:
     names = {p.name for p in plot_batch(df, tmp_path)}
     assert names == {"los_rate_vs_latency.png", "min_separation.png"}
     assert (tmp_path / "los_rate_vs_latency.png").stat().st_size > 1000
+
+
+def test_t_interval_of_equal_values_is_the_value() -> None:
+    """Zero spread: the interval collapses onto the mean (scipy's t needs a positive scale)."""
+    lo, hi = confidence_interval(np.array([3.25, 3.25, 3.25]))
+    assert lo == hi == 3.25
+
+
+def test_t_interval_matches_the_textbook_formula() -> None:
+    """mean +- t_{0.975, n-1} s / sqrt(n) for a seeded sample (n = 10)."""
+    x = np.random.default_rng(9).normal(5.0, 2.0, size=10)
+    half = T_975_DOF9 * float(np.std(x, ddof=1)) / math.sqrt(10.0)
+    lo, hi = confidence_interval(x)
+    assert lo == pytest.approx(float(np.mean(x)) - half, abs=1e-12)
+    assert hi == pytest.approx(float(np.mean(x)) + half, abs=1e-12)

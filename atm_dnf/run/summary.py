@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from scipy.spatial.distance import pdist
 
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import FloatArray, wrap_angle
@@ -56,10 +57,14 @@ def pair_distances(position_m: FloatArray) -> tuple[np.ndarray, FloatArray]:
     pairs : ndarray of int, shape (P, 2)
         (a, b) with a < b.
     distance_m : ndarray, shape (T, P)
+        :func:`scipy.spatial.distance.pdist` of each sample, whose pair order
+        is ``np.triu_indices(N, k=1)``.
     """
-    n = position_m.shape[1]
+    t_count, n = position_m.shape[:2]
     a, b = np.triu_indices(n, k=1)
-    distance = np.linalg.norm(position_m[:, a, :] - position_m[:, b, :], axis=2)
+    distance = np.empty((t_count, len(a)))
+    for k in range(t_count):
+        distance[k] = pdist(position_m[k])
     return np.stack([a, b], axis=1), distance
 
 
