@@ -124,3 +124,21 @@ def test_a_mavlink_result_holds_plain_bytes_and_a_description(tmp_path: Path) ->
     assert (folder / "traffic.tlog").read_bytes() == result.tlog
     details = read_run_folder(folder).manifest["surveillance_details"]
     assert details["transport"] == "memory" and details["rate_hz"] == 100.0
+
+
+def test_a_run_result_is_plain_data() -> None:
+    """Every field is an array, a number, text, bytes, a list, a dict, the scenario or None."""
+    import pickle
+
+    from atm_dnf.run.simulation import Simulation
+    from atm_dnf.scenario.model import Scenario
+
+    sc = atm_dnf.load_scenario(scenarios_dir() / "headon_2agents.toml")
+    sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, duration_s=1.0))
+    result = Simulation(sc).run()
+    plain = (np.ndarray, float, int, str, bytes, list, dict, Scenario, type(None))
+    for f in dataclasses.fields(result):
+        assert isinstance(getattr(result, f.name), plain), f.name
+    assert result.tlog is None and result.surveillance_details == {"kind": "ideal"}
+    again = pickle.loads(pickle.dumps(result))
+    assert np.array_equal(again.position_m, result.position_m)
