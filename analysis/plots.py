@@ -299,16 +299,12 @@ def plot_phi_and_v(
     return _save(fig, out_path, dpi)
 
 
-def goals_of_run(run_dir: str | Path) -> dict[str, tuple[float, float, float]]:
-    """Agent id -> goal (NED [m]) from the run folder's resolved scenario ({} if none)."""
-    return read_run_folder(run_dir).goals_m()
-
-
 def plot_run_folder(run_dir: str | Path, *, dpi: int = DEFAULT_DPI) -> list[Path]:
     """Make every figure of a run folder into ``run_dir/plots/``.
 
-    Reads ``states.csv`` (required), ``pairs.csv`` (clearances),
-    ``manifest.json`` or ``scenario.toml`` (goals, workspace radius).
+    Reads the folder through :func:`atm_dnf.run.reader.read_run_folder`:
+    ``states.csv`` (required), ``pairs.csv`` (clearances), ``manifest.json``
+    or ``scenario.toml`` (goals, workspace radius).
 
     Returns
     -------
