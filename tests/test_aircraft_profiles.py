@@ -8,13 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import (
-    G_MPS2,
-    envelope_for_agents,
-    load_profile,
-)
 from atm_dnf.errors import InputError
 from atm_dnf.paths import aircraft_dir
+from atm_dnf.profiles import G_MPS2, load_profile
+from atm_dnf.scenario.aircraft import envelope_for_agents
 from atm_dnf.scenario.model import (
     AgentSpec,
     PlannerParams,
@@ -75,9 +72,10 @@ def test_every_problem_is_one_line_naming_file_and_key(tmp_path: Path) -> None:
     problems = info.value.problems
     assert f"{path}: envelope.max_bank_deg: expected a positive number, got -3" in problems
     assert any(
-        p.startswith(f"{path}: autopilot.speed_kp: expected a number >= 0") for p in problems
+        p.startswith(f"{path}: autopilot.speed_kp: expected a finite number >= 0")
+        for p in problems
     )
-    assert any(p.startswith(f"{path}: failure.min_agl_ft: expected one of") for p in problems)
+    assert any(p.startswith(f"{path}: failure.min_agl_ft: expected a known key") for p in problems)
     assert any(p.startswith(f"{path}: jsbsim.engine: expected") for p in problems)
     assert len(problems) == 4
     assert all("\n" not in p for p in problems)
@@ -86,7 +84,9 @@ def test_every_problem_is_one_line_naming_file_and_key(tmp_path: Path) -> None:
 def test_shipped_file_is_named_relative_to_aircraft_dir(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         load_profile("no_such_aircraft")
-    assert info.value.problems[0].startswith("aircraft/no_such_aircraft.toml: expected a readable")
+    assert info.value.problems[0].startswith(
+        "aircraft/no_such_aircraft.toml: (file): expected a readable"
+    )
 
 
 @pytest.mark.parametrize(
@@ -99,7 +99,7 @@ def test_shipped_file_is_named_relative_to_aircraft_dir(tmp_path: Path) -> None:
         ),
         ({"radius_m = 700.0": "radius_m = 600.0"}, "capture.radius_m"),
         ({"min_pitch_deg = -30.0": "min_pitch_deg = 30.0"}, "failure.min_pitch_deg"),
-        ({"[capture]\nradius_m = 700.0\n": ""}, "[capture]"),
+        ({"[capture]\nradius_m = 700.0\n": ""}, "capture"),
         ({"schema_version = 1": "schema_version = 2"}, "schema_version"),
         ({"position_feedback = false": "position_feedback = 0"}, "autopilot.position_feedback"),
     ],

@@ -27,9 +27,9 @@ import math
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import envelope_of_profiles, load_profile
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.geodesy import LocalFrame
+from atm_dnf.profiles import envelope_of_profiles, load_profile
 from atm_dnf.state import AZIMUTH, BANK, ELEVATION, Commands, FleetState, wrap_angle
 
 COURSE_RMS_DEG = 2.0

@@ -113,7 +113,7 @@ def test_a_bad_study_is_refused_before_any_run(tmp_path: Path, capsys) -> None:
     expected = [
         "scenarios[0].file: expected an existing scenario file",
         "generators[0].kind: expected one of",
-        "generators[1].count: expected a positive integer",
+        "generators[1].count: expected an integer >= 1",
         "generators[2].params.t_cpa_s: expected [lo, hi] with lo <= hi",
         "runs.models: expected a non-empty array",
         'grid."planner.kk": expected a key of [planner]',

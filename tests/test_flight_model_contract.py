@@ -20,11 +20,11 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import envelope_of_profiles, load_profile
 from atm_dnf.dynamics.base import FlightModel
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.dynamics.kinematic import KinematicModel
 from atm_dnf.geodesy import LocalFrame
+from atm_dnf.profiles import envelope_of_profiles, load_profile
 from atm_dnf.state import AZIMUTH, BANK, ELEVATION, Commands, FleetState, wrap_angle
 
 DT = 1.0 / 30.0  # [s] step (the planner/autopilot period)

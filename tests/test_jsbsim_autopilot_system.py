@@ -22,12 +22,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import AircraftProfile, load_profile
 from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem, render_system
 from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, JSBSimAircraft, TrimRequest, quiet_jsbsim
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
 from atm_dnf.geodesy import FT_M, LocalFrame
+from atm_dnf.profiles import AircraftProfile, load_profile
 from atm_dnf.state import Commands, FleetState
 from autopilot import AirframeState, Autopilot, Targets, TrimPoint
 from autopilot.pid import wrap_pi

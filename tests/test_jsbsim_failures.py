@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import AircraftProfile, load_profile
 from atm_dnf.dynamics.base import FlightModelFailure
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.geodesy import LocalFrame
+from atm_dnf.profiles import AircraftProfile, load_profile
 from atm_dnf.state import Commands, FleetState
 
 DT = 1.0 / 30.0

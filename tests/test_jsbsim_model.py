@@ -9,14 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import envelope_of_profiles, load_profile
-from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ
 from atm_dnf.dynamics.jsbsim_model import DIAGNOSTIC_COLUMNS, JSBSimModel
 from atm_dnf.errors import InputError
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.paths import scenarios_dir
+from atm_dnf.profiles import envelope_of_profiles, load_profile
 from atm_dnf.run.simulation import Simulation
-from atm_dnf.scenario import consistency
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import (
     AgentSpec,
@@ -154,7 +152,6 @@ def test_tick_and_autopilot_rates_need_only_divide_120_hz() -> None:
     """A 10 Hz simulation tick with a 30 Hz autopilot (the benchmark's) is accepted."""
     m = JSBSimModel.from_scenario(scenario(autopilot_hz=30, physics_hz=10, planner_hz=10), None)
     assert m.autopilot_hz == 30
-    assert consistency.JSBSIM_HZ == JSBSIM_HZ
 
 
 def test_loader_accepts_a_tick_slower_than_the_autopilot(tmp_path: Path) -> None:

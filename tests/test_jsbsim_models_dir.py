@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import load_profile
 from atm_dnf.dynamics.jsbsim_fdm import JSBSimAircraft, ModelSetupError, TrimRequest, quiet_jsbsim
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels, packaged_root, strip_side_effects
 from atm_dnf.geodesy import LocalFrame
+from atm_dnf.profiles import load_profile
 from atm_dnf.state import Commands, FleetState
 
 

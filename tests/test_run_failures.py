@@ -11,9 +11,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import atm_dnf.aircraft_profiles as profiles_module
-from atm_dnf.aircraft_profiles import AircraftProfile
+import atm_dnf.scenario.aircraft as profiles_module
 from atm_dnf.cli.main import main
+from atm_dnf.profiles import AircraftProfile
 
 SCENARIO = """
 schema_version = 1

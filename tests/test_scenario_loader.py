@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from atm_dnf.scenario import loader
+from atm_dnf.scenario import schema
 from atm_dnf.scenario.loader import load_scenario, parse_scenario, save_scenario, scenario_to_toml
 from atm_dnf.scenario.model import (
     AgentSpec,
@@ -136,7 +136,6 @@ def _rich_scenario(seed: int) -> Scenario:
             kind="mavlink", message="GLOBAL_POSITION_INT", rate_hz=4.0, latency_s=0.1,
             jitter_s=0.02, drop_prob=0.1, burst=BurstLoss(0.01, 0.3, 0.9),
             position_noise_m=1e-3, range_m=0.9, signing=True, key_passphrase="secret",
-            transport="udp",
             intruders=(
                 IntruderSpec(kind="ghost", position_m=(0.1, 0.2, 0.3), velocity_mps=(1, 0, 0)),
                 IntruderSpec(kind="false_position", target=agents[1].id, offset_m=(0, 0.1, 0)),
@@ -235,11 +234,11 @@ UNCONSTRAINED = {
      IntruderSpec, AgentSpec],
 )  # fmt: skip
 def test_every_field_has_a_rule_or_is_deliberately_unconstrained(cls: type) -> None:
-    """A field added to model.py must get bounds/choices in loader.RULES (or be listed here)."""
+    """A field added to model.py must get bounds/choices in schema.RULES (or be listed here)."""
     typing.get_type_hints(cls)  # every hint resolves
     missing = [
         f.name
         for f in dataclasses.fields(cls)
-        if f.name not in loader.RULES.get(cls, {}) and (cls, f.name) not in UNCONSTRAINED
+        if f.name not in schema.RULES.get(cls, {}) and (cls, f.name) not in UNCONSTRAINED
     ]
     assert missing == []

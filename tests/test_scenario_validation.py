@@ -83,7 +83,7 @@ CASES: list[tuple[str, list[tuple[str, str]], list[str]]] = [
     ("unknown_planner_key", [("k = 2.0", "kk = 2.0")], ["planner.kk"]),
     ("unknown_agent_key", [("position_m = [-0.8", "postion_m = [-0.8")], ["agents[0].postion_m", "agents[0].position_m"]),  # noqa: E501
     ("unknown_table", [(AGENTS, AGENTS + "\n[wrld]\nradius_m = 1.0\n")], ["wrld"]),
-    ("unknown_burst_key", [("kind = \"ideal\"", "burst = { p_good_to_bad = 0.1, p_bad = 0.2 }")], ["surveillance.burst.p_bad"]),  # noqa: E501
+    ("unknown_burst_key", [("kind = \"ideal\"", MAVLINK + "\nburst = { p_good_to_bad = 0.1, p_bad = 0.2 }")], ["surveillance.burst.p_bad"]),  # noqa: E501
     ("bool_as_number", [("radius_m = 1.0", "radius_m = true")], ["world.radius_m"]),
     ("string_as_number", [("k = 2.0", 'k = "2.0"')], ["planner.k"]),
     ("number_as_bool", [("log_hz = 50", "log_hz = 50\nstop_when_all_arrived = 1")], ["simulation.stop_when_all_arrived"]),  # noqa: E501
@@ -105,8 +105,8 @@ CASES: list[tuple[str, list[tuple[str, str]], list[str]]] = [
     ("enum_collision_form", [('collision_form = "product"', 'collision_form = "sum"')], ["planner.collision_form"]),  # noqa: E501
     ("enum_planner_forms", [("k = 2.0", 'k = 2.0\nf_form = "linear"\nworkspace_form = "cube"\nresolver = "orca"')], ["planner.f_form", "planner.workspace_form", "planner.resolver"]),  # noqa: E501
     ("enum_surveillance", [('kind = "ideal"', 'kind = "radar"\nmessage = "HEARTBEAT"\ntransport = "tcp"')], ["surveillance.kind", "surveillance.message", "surveillance.transport"]),  # noqa: E501
-    ("enum_intruder_kind", [(AGENTS, AGENTS + '\n[[surveillance.intruders]]\nkind = "jammer"\n')], ["surveillance.intruders[0].kind"]),  # noqa: E501
-    ("intruder_system_id", [(AGENTS, AGENTS + '\n[[surveillance.intruders]]\nkind = "ghost"\nsystem_id = 300\n')], ["surveillance.intruders[0].system_id"]),  # noqa: E501
+    ("enum_intruder_kind", [('kind = "ideal"', MAVLINK), (AGENTS, AGENTS + '\n[[surveillance.intruders]]\nkind = "jammer"\n')], ["surveillance.intruders[0].kind"]),  # noqa: E501
+    ("intruder_system_id", [('kind = "ideal"', MAVLINK), (AGENTS, AGENTS + '\n[[surveillance.intruders]]\nkind = "ghost"\nsystem_id = 300\n')], ["surveillance.intruders[0].system_id"]),  # noqa: E501
     ("probabilities", [('kind = "ideal"', MAVLINK + "\ndrop_prob = 1.5\nburst = { p_good_to_bad = 0.1, p_bad_to_good = -0.1 }")], ["surveillance.drop_prob", "surveillance.burst.p_bad_to_good"]),  # noqa: E501
     ("negative_latency", [('kind = "ideal"', MAVLINK + "\nlatency_s = -0.1")], ["surveillance.latency_s"]),  # noqa: E501
     ("planner_rate_not_dividing", [("planner_hz = 100", "planner_hz = 300")], ["simulation.planner_hz"]),  # noqa: E501
@@ -124,7 +124,7 @@ CASES: list[tuple[str, list[tuple[str, str]], list[str]]] = [
     ("unknown_aircraft", [('id = "A1"', 'id = "A1"\naircraft = "no_such_plane"')], ["agents[0].aircraft"]),  # noqa: E501
     ("aircraft_path_traversal", [('id = "A1"', 'id = "A1"\naircraft = "../scenarios/seed_4agents"')], ["agents[0].aircraft"]),  # noqa: E501
     ("signing_without_passphrase", [('kind = "ideal"', MAVLINK + "\nsigning = true")], ["surveillance.key_passphrase"]),  # noqa: E501
-    ("false_position_targets", [(AGENTS, AGENTS + '\n[[surveillance.intruders]]\nkind = "false_position"\ntarget = "ZZ"\n\n[[surveillance.intruders]]\nkind = "false_position"\n')], ["surveillance.intruders[0].target", "surveillance.intruders[1].target"]),  # noqa: E501
+    ("false_position_targets", [('kind = "ideal"', MAVLINK), (AGENTS, AGENTS + '\n[[surveillance.intruders]]\nkind = "false_position"\ntarget = "ZZ"\n\n[[surveillance.intruders]]\nkind = "false_position"\n')], ["surveillance.intruders[0].target", "surveillance.intruders[1].target"]),  # noqa: E501
     ("sensing_radius_zero", [("eps = 0.05", "eps = 0.05\nsensing_radius_m = 0.0")], ["planner.sensing_radius_m"]),  # noqa: E501
     ("capture_heading_out_of_range", [("eps = 0.05", "eps = 0.05\ncapture_heading_deg = 270.0")], ["planner.capture_heading_deg"]),  # noqa: E501
     ("many_problems_at_once", [("radius_m = 1.0", "raduis_m = 1.0"), ("k = 2.0", "k = -2.0"), ("goal_m = [0.8, 0.0, 0.0]", "goal_m = [0.8, 0.0]"), ('id = "A2"', 'id = "A1"')], ["world.raduis_m", "world.radius_m", "planner.k", "agents[0].goal_m", "agents[1].id"]),  # noqa: E501
@@ -139,10 +139,15 @@ def _edit(edits: list[tuple[str, str]]) -> str:
     return text
 
 
+def _problem_lines(stderr: str) -> list[str]:
+    """The problem lines of stderr (warnings, ``FILE: key: warning: ...``, left out)."""
+    return [line for line in stderr.splitlines() if ": warning: " not in line]
+
+
 def _keys(stderr: str, path: Path) -> list[str]:
     """Key path of every problem line (between ``FILE: `` and ``: expected``)."""
     keys = []
-    for line in stderr.splitlines():
+    for line in _problem_lines(stderr):
         assert line.startswith(f"{path}: "), line
         assert ": expected " in line, line
         keys.append(line[len(f"{path}: ") :].split(": expected ")[0])
@@ -176,7 +181,7 @@ def test_bad_scenario(
     out = capsys.readouterr()
     assert out.out == ""
     assert "Traceback" not in out.err
-    assert len(out.err.splitlines()) == len(keys), out.err
+    assert len(_problem_lines(out.err)) == len(keys), out.err
     assert sorted(_keys(out.err, path)) == sorted(keys), out.err
 
 
@@ -267,6 +272,5 @@ AIRCRAFT = sorted((REPO / "aircraft").glob("*.toml"))
 
 @pytest.mark.parametrize("profile", AIRCRAFT, ids=[p.stem for p in AIRCRAFT])
 def test_aircraft_profiles_validate(profile: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("atm_dnf.aircraft_profiles")
     assert main(["validate", str(profile)]) == 0
     assert capsys.readouterr().out == f"{profile}: ok (aircraft profile)\n"

@@ -15,8 +15,7 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from atm_dnf.errors import InputError
-from atm_dnf.scenario.loader import parse_scenario, scenario_to_toml, toml_keys
+from atm_dnf.scenario.loader import parse_scenario
 from atm_dnf.scenario.model import (
     AgentSpec,
     BurstLoss,
@@ -26,11 +25,10 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
-
-try:  # Python 3.11+
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+from atm_dnf.scenario.schema import SCENARIO_SCHEMA
+from atm_dnf.scenario.writer import scenario_table
+from atm_dnf.validation.problems import Problems
+from atm_dnf.validation.tables import toml_keys
 
 SECTIONS: Mapping[str, type] = {
     "world": World,
@@ -55,15 +53,10 @@ def key_problem(key: str) -> str | None:
             "a dotted scenario key (world.KEY, simulation.KEY, planner.KEY, surveillance.KEY, "
             "surveillance.burst.KEY, agents.KEY, agents[i].KEY)"
         )
-    keys = toml_keys(SECTIONS[section])
+    keys = toml_keys(SCENARIO_SCHEMA, SECTIONS[section])
     if name not in keys:
         return f"a key of [{section}] (one of {', '.join(keys)})"
     return None
-
-
-def scenario_table(scenario: Scenario) -> dict[str, Any]:
-    """The scenario's TOML table (exact: parsing it gives the scenario back)."""
-    return tomllib.loads(scenario_to_toml(scenario))
 
 
 def _set(table: dict[str, Any], name: str, value: Any) -> None:
@@ -108,12 +101,11 @@ def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any], source: st
     if not overrides:
         return scenario
     table = scenario_table(scenario)
-    problems = []
+    problems = Problems(source)
     for key, value in overrides.items():
         try:
             apply_to_table(table, key, value)
         except IndexError as err:
-            problems.append(f"{source}: {key}: {err} ({scenario.name})")
-    if problems:
-        raise InputError(problems)
+            problems.extend([f"{source}: {key}: {err} ({scenario.name})"])
+    problems.raise_if_any()
     return parse_scenario(table, source)

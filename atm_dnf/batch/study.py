@@ -43,9 +43,11 @@ from typing import Any
 from atm_dnf.batch.overrides import apply_overrides, key_problem
 from atm_dnf.errors import InputError
 from atm_dnf.generators import GENERATORS, generate
-from atm_dnf.scenario.fields import show
-from atm_dnf.scenario.loader import load_scenario, read_toml, scenario_to_toml
+from atm_dnf.scenario.loader import load_scenario, scenario_to_toml
 from atm_dnf.scenario.model import Scenario
+from atm_dnf.validation.problems import Problems
+from atm_dnf.validation.rules import Bad, Rule, check_value, show
+from atm_dnf.validation.tables import read_toml
 
 STUDY_KEYS = (
     "schema_version",
@@ -125,36 +127,37 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-class _Checker:
-    """Collects problem lines of one study file."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.lines: list[str] = []
-
-    def add(self, key: str, expected: str, got: object | None = None) -> None:
-        text = f"{self.path}: {key}: expected {expected}"
-        if got is not None:
-            text += f", got {got}"
-        if text not in self.lines:
-            self.lines.append(text)
-
-    def extend(self, lines: list[str]) -> None:
-        for line in lines:
-            if line not in self.lines:
-                self.lines.append(line)
-
-    def unknown(self, table: Mapping[str, Any], allowed: tuple[str, ...], prefix: str) -> None:
-        for key in table:
-            if key not in allowed:
-                self.add(f"{prefix}{key}", f"one of {', '.join(allowed)}", "an unknown key")
+def _unknown(
+    table: Mapping[str, Any], allowed: tuple[str, ...], prefix: str, check: Problems
+) -> None:
+    for key in table:
+        if key not in allowed:
+            check.add(f"{prefix}{key}", f"one of {', '.join(allowed)}", "an unknown key")
 
 
-def _is_int(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+def _checked(
+    entry: Mapping[str, Any],
+    key: str,
+    default: object,
+    hint: Any,
+    rule: Rule,
+    where: str,
+    check: Problems,
+) -> Any:
+    """``entry[key]`` (or ``default``) checked against ``hint`` and ``rule``; None if bad."""
+    value = entry.get(key, default)
+    result = check_value(value, hint, rule)
+    if isinstance(result, Bad):
+        check.add(where, result.expected, result.got if result.got is not None else show(value))
+        return None
+    return result
 
 
-def _sources(data: Mapping[str, Any], check: _Checker) -> list[_Source]:
+_COUNT = Rule(low=1)
+_SEED = Rule(low=0)
+
+
+def _sources(data: Mapping[str, Any], path: Path, check: Problems) -> list[_Source]:
     """Scenario files and generated encounters, in file order."""
     out: list[_Source] = []
     scenarios = data.get("scenarios", [])
@@ -172,51 +175,44 @@ def _sources(data: Mapping[str, Any], check: _Checker) -> list[_Source]:
         if not isinstance(entry, Mapping):
             check.add(key, "a table", show(entry))
             continue
-        check.unknown(entry, SCENARIO_KEYS, key + ".")
+        _unknown(entry, SCENARIO_KEYS, key + ".", check)
         file = entry.get("file")
         if not isinstance(file, str) or not file:
             check.add(key + ".file", "a scenario file path (relative to the study)", show(file))
             continue
-        path = (check.path.parent / file).resolve()
-        if not path.is_file():
-            check.add(key + ".file", "an existing scenario file", f"{file} (no such file: {path})")
+        scenario_path = (path.parent / file).resolve()
+        if not scenario_path.is_file():
+            check.add(
+                key + ".file",
+                "an existing scenario file",
+                f"{file} (no such file: {scenario_path})",
+            )
             continue
         try:
-            scenario = load_scenario(path)
+            scenario = load_scenario(scenario_path)
         except InputError as err:
             check.extend(err.problems)
             continue
-        label = entry.get("label", path.stem)
+        label = entry.get("label", scenario_path.stem)
         out.append(_Source(scenario, str(label), "file", 0, {}))
     for i, entry in enumerate(generators):
         key = f"generators[{i}]"
         if not isinstance(entry, Mapping):
             check.add(key, "a table", show(entry))
             continue
-        check.unknown(entry, GENERATOR_KEYS, key + ".")
-        kind = entry.get("kind")
-        count = entry.get("count", 1)
-        seed = entry.get("seed", 0)
+        _unknown(entry, GENERATOR_KEYS, key + ".", check)
+        kinds = Rule(choices=tuple(GENERATORS))
+        kind = _checked(entry, "kind", None, str, kinds, key + ".kind", check)
+        count = _checked(entry, "count", 1, int, _COUNT, key + ".count", check)
+        seed = _checked(entry, "seed", 0, int, _SEED, key + ".seed", check)
         params = entry.get("params", {})
-        bad = False
-        if not isinstance(kind, str) or kind not in GENERATORS:
-            check.add(key + ".kind", "one of " + ", ".join(GENERATORS), show(kind))
-            bad = True
-        if not _is_int(count) or count < 1:
-            check.add(key + ".count", "a positive integer", show(count))
-            bad = True
-        if not _is_int(seed) or seed < 0:
-            check.add(key + ".seed", "an integer >= 0", show(seed))
-            bad = True
         if not isinstance(params, Mapping):
             check.add(key + ".params", "a table of generator parameters", show(params))
-            bad = True
-        if bad:
+            continue
+        if kind is None or count is None or seed is None:
             continue
         try:
-            encounters = generate(
-                str(kind), int(count), int(seed), dict(params), str(check.path), f"{key}.params."
-            )
+            encounters = generate(kind, count, seed, dict(params), str(path), f"{key}.params.")
         except InputError as err:
             check.extend(err.problems)
             continue
@@ -227,13 +223,13 @@ def _sources(data: Mapping[str, Any], check: _Checker) -> list[_Source]:
 
 
 def _runs_table(
-    data: Mapping[str, Any], check: _Checker
+    data: Mapping[str, Any], check: Problems
 ) -> tuple[list[str | None], list[int | None]]:
     runs = data.get("runs", {})
     if not isinstance(runs, Mapping):
         check.add("runs", "a table", show(runs))
         return [None], [None]
-    check.unknown(runs, RUNS_KEYS, "runs.")
+    _unknown(runs, RUNS_KEYS, "runs.", check)
     models: list[str | None] = [None]
     seeds: list[int | None] = [None]
     if "models" in runs:
@@ -247,7 +243,7 @@ def _runs_table(
         if (
             not isinstance(value, list)
             or not value
-            or not all(_is_int(v) and v >= 0 for v in value)
+            or not all(not isinstance(check_value(v, int, _SEED), Bad) for v in value)
         ):
             check.add("runs.seeds", "a non-empty array of integers >= 0", show(value))
         else:
@@ -255,7 +251,7 @@ def _runs_table(
     return models, seeds
 
 
-def _overrides(data: Mapping[str, Any], name: str, check: _Checker, grid: bool) -> dict[str, Any]:
+def _overrides(data: Mapping[str, Any], name: str, check: Problems, grid: bool) -> dict[str, Any]:
     table = data.get(name, {})
     if not isinstance(table, Mapping):
         check.add(name, "a table of dotted scenario keys", show(table))
@@ -297,8 +293,8 @@ def load_study(path: str | Path) -> Study:
     """
     path = Path(path)
     data = read_toml(path)
-    check = _Checker(path)
-    check.unknown(data, STUDY_KEYS, "")
+    check = Problems(str(path))
+    _unknown(data, STUDY_KEYS, "", check)
     version = data.get("schema_version", 1)
     if version != 1:
         check.add("schema_version", "1", show(version))
@@ -310,12 +306,11 @@ def load_study(path: str | Path) -> Study:
     if not isinstance(description, str):
         check.add("description", "a string", show(description))
         description = ""
-    sources = _sources(data, check)
+    sources = _sources(data, path, check)
     models, seeds = _runs_table(data, check)
     fixed = _overrides(data, "set", check, grid=False)
     grid = _overrides(data, "grid", check, grid=True)
-    if check.lines:
-        raise InputError(check.lines)
+    check.raise_if_any()
     grid_keys = tuple(grid)
     combos = list(itertools.product(*(grid[k] for k in grid_keys)))
     study_keys = {k: "set" for k in fixed} | {k: "grid" for k in grid_keys}
@@ -349,6 +344,5 @@ def load_study(path: str | Path) -> Study:
                 }
                 labels.update(zip(grid_keys, combo, strict=True))
                 runs.append(RunSpec(ident, scenario, labels, dict(source.geometry)))
-    if check.lines:
-        raise InputError(check.lines)
+    check.raise_if_any()
     return Study(name, description, path, grid_keys, tuple(runs))

@@ -13,7 +13,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from atm_dnf.errors import InputError
+from atm_dnf.errors import InputError, input_warnings_on
 
 EXIT_OK = 0
 EXIT_INPUT = 2
@@ -54,7 +54,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        code: int = args.execute(args)
+        with input_warnings_on():  # a setting that has no effect: one line on stderr
+            code: int = args.execute(args)
     except InputError as err:
         for line in err.problems:
             sys.stderr.write(line + "\n")

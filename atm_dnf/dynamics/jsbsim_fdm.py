@@ -17,9 +17,7 @@ import jsbsim
 
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
 from atm_dnf.geodesy import FT_M, KT_MPS, m_to_ft
-
-#: JSBSim's physics rate [Hz].
-JSBSIM_HZ = 120
+from atm_dnf.profiles.model import JSBSIM_HZ  # JSBSim's physics rate [Hz], declared once there
 
 #: Properties read every autopilot tick, in the order of :class:`RawState`.
 READ_PROPERTIES = (

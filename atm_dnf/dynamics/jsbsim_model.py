@@ -53,7 +53,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from atm_dnf.aircraft_profiles import AircraftProfile, profiles_for_agents
 from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
 from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem
 from atm_dnf.dynamics.jsbsim_fdm import (
@@ -67,6 +66,8 @@ from atm_dnf.dynamics.jsbsim_fdm import (
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
 from atm_dnf.errors import InputError, problem
 from atm_dnf.geodesy import FT_M, FastLocalFrame, LocalFrame
+from atm_dnf.profiles import AircraftProfile
+from atm_dnf.scenario.aircraft import profiles_for_agents
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import (
     AZIMUTH,

@@ -24,6 +24,8 @@ from atm_dnf.generators.multi import FlowParams, RingParams, converging_flows, r
 from atm_dnf.generators.pairwise import PairParams, RandomPairParams, fixed_pair, random_pair
 from atm_dnf.generators.params import parse_params
 from atm_dnf.scenario.model import Scenario
+from atm_dnf.validation.problems import Problems
+from atm_dnf.validation.rules import Bad, Rule, check_value, show
 
 __all__ = [
     "GENERATORS",
@@ -136,18 +138,17 @@ def parse_generator_params(
     InputError
         Unknown kind, unknown key or bad value (every problem at once).
     """
+    problems = Problems(source)
     if kind not in GENERATORS:
-        kinds = ", ".join(GENERATORS)
-        raise InputError([f'{source}: kind: expected one of {kinds}, got "{kind}"'])
+        problems.add("kind", "one of " + ", ".join(GENERATORS), show(kind))
+        problems.raise_if_any()
     spec = GENERATORS[kind]
     common_names = {f.name for f in fields(CommonParams)}
     own_names = {f.name for f in fields(spec.params_type)}
-    lines = [
-        f"{source}: {prefix}{key}: expected one of {', '.join(sorted(common_names | own_names))}, "
-        f'got unknown key "{key}"'
-        for key in values
-        if key not in common_names | own_names
-    ]
+    for key in values:
+        if key not in common_names | own_names:
+            known = ", ".join(sorted(common_names | own_names))
+            problems.add(prefix + key, f"one of {known}", f'unknown key "{key}"')
     common: CommonParams | None = None
     own: Any = None
     try:
@@ -155,15 +156,14 @@ def parse_generator_params(
             CommonParams, {k: v for k, v in values.items() if k in common_names}, source, prefix
         )
     except InputError as err:
-        lines += err.problems
+        problems.extend(err.problems)
     try:
         own = parse_params(
             spec.params_type, {k: v for k, v in values.items() if k in own_names}, source, prefix
         )
     except InputError as err:
-        lines += err.problems
-    if lines:
-        raise InputError(lines)
+        problems.extend(err.problems)
+    problems.raise_if_any()
     return common, own  # type: ignore[return-value]
 
 
@@ -197,20 +197,19 @@ def generate(
     InputError
         Bad parameters, or a geometry that does not fit (one line per problem).
     """
-    problems = []
-    if count < 1:
-        problems.append(f"{source}: {prefix}count: expected a positive integer, got {count!r}")
-    if seed < 0:
-        problems.append(f"{source}: {prefix}seed: expected an integer >= 0, got {seed!r}")
-    if problems:
-        raise InputError(problems)
+    problems = Problems(source)
+    for name, value, rule in (("count", count, Rule(low=1)), ("seed", seed, Rule(low=0))):
+        checked = check_value(value, int, rule)
+        if isinstance(checked, Bad):
+            problems.add(prefix + name, checked.expected, show(value))
+    problems.raise_if_any()
     common, params = parse_generator_params(kind, values, source, prefix)
     out = []
     for index in range(count):
         try:
             out.append(generate_one(kind, seed, index, common, params))
         except GeometryError as err:
-            raise InputError(
-                [f"{source}: {prefix}params: {kind} encounter {index}: {err}"]
-            ) from None
+            fits = f"a geometry that fits ({kind} encounter {index})"
+            problems.add(f"{prefix}params", fits, str(err))
+            problems.raise_if_any()
     return out

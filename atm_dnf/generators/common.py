@@ -18,11 +18,14 @@ radius or of the nominal speed, so one set of defaults serves both.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
+from atm_dnf.errors import InputError
+from atm_dnf.profiles import JSBSIM_HZ, load_profile
 from atm_dnf.scenario.model import (
     AgentSpec,
     PlannerParams,
@@ -32,12 +35,16 @@ from atm_dnf.scenario.model import (
     World,
 )
 from atm_dnf.state import FloatArray
+from atm_dnf.validation.rules import Rule
 
 PAPER_SPEED_FRACTION = 0.5
 """[world radii / s] default nominal speed under the paper policy."""
 
 DEFAULT_RADIUS_FRACTION = 0.05
 """Default protected radius as a fraction of the world radius (the paper's 0.05)."""
+
+
+_POSITIVE = Rule(low=0, low_open=True)
 
 
 class GeometryError(ValueError):
@@ -74,7 +81,9 @@ class CommonParams:
     duration_s : float or None
         Overrides ``duration_factor`` [s].
     physics_hz, planner_hz, log_hz : int or None
-        Rates [Hz]; None = 1000 / 1000 / 50 (paper) or 120 / 20 / 10 (flyable).
+        Rates [Hz]; None = the scenario defaults of
+        :class:`~atm_dnf.scenario.model.SimulationSettings` (1000 / 1000 / 50,
+        paper) or 120 / 20 / 10 (flyable).
     name : str
         Scenario name prefix; ``""`` = the generator kind.
     """
@@ -94,33 +103,36 @@ class CommonParams:
     log_hz: int | None = None
     name: str = ""
 
-    def problems(self) -> list[str]:
-        """Lines describing invalid combinations (empty when fine)."""
+    RULES: ClassVar[Mapping[str, Rule]] = {
+        "world_radius_m": _POSITIVE,
+        "speed_policy": Rule(choices=("paper", "flyable")),
+        "model": Rule(choices=("kinematic", "jsbsim")),
+        "radius_m": _POSITIVE,
+        "speed_mps": _POSITIVE,
+        "margin": Rule(low=0, high=1, high_open=True),
+        "min_spacing": Rule(low=1),
+        "duration_factor": _POSITIVE,
+        "duration_s": _POSITIVE,
+        "physics_hz": Rule(low=1),
+        "planner_hz": Rule(low=1),
+        "log_hz": Rule(low=1),
+    }
+    """Bounds and choices of each field (the relations: :meth:`problems`)."""
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        """(key, expected, got) of every invalid combination of fields (empty when fine)."""
         out = []
-        if not self.world_radius_m > 0:
-            out.append(f"world_radius_m: expected a positive number, got {self.world_radius_m!r}")
-        if self.speed_policy not in ("paper", "flyable"):
-            out.append(f'speed_policy: expected "paper" or "flyable", got "{self.speed_policy}"')
-        if self.model not in ("kinematic", "jsbsim"):
-            out.append(f'model: expected "kinematic" or "jsbsim", got "{self.model}"')
         if self.model == "jsbsim" and self.speed_policy != "flyable":
-            out.append('speed_policy: expected "flyable" with model = "jsbsim", got "paper"')
+            policy = f'"{self.speed_policy}"'
+            out.append(("speed_policy", '"flyable" with model = "jsbsim"', policy))
         if (self.speed_policy == "flyable" or self.model == "jsbsim") and not self.aircraft:
-            out.append('aircraft: expected a profile name with speed_policy = "flyable", got ""')
-        for key in ("radius_m", "speed_mps", "duration_s"):
-            value = getattr(self, key)
-            if value is not None and not value > 0:
-                out.append(f"{key}: expected a positive number, got {value!r}")
-        if not 0.0 <= self.margin < 1.0:
-            out.append(f"margin: expected a number in [0, 1), got {self.margin!r}")
-        if not self.min_spacing >= 1.0:
-            out.append(f"min_spacing: expected a number >= 1, got {self.min_spacing!r}")
-        if not self.duration_factor > 0:
-            out.append(f"duration_factor: expected a positive number, got {self.duration_factor!r}")
-        for key in ("physics_hz", "planner_hz", "log_hz"):
-            value = getattr(self, key)
-            if value is not None and value <= 0:
-                out.append(f"{key}: expected a positive integer, got {value!r}")
+            out.append(("aircraft", 'a profile name with speed_policy = "flyable"', '""'))
+        elif self.aircraft:
+            try:
+                load_profile(self.aircraft)
+            except InputError as err:
+                out += [("aircraft", f'a valid aircraft profile "{self.aircraft}"', line)
+                        for line in err.problems]  # fmt: skip
         return out
 
     @property
@@ -139,12 +151,7 @@ class CommonParams:
         if self.speed_mps is not None:
             return self.speed_mps
         if self.flyable:
-            cruise = profile_cruise_speed_mps(self.aircraft)
-            if cruise is None:
-                raise GeometryError(
-                    f'speed_mps: expected a speed, the cruise speed of "{self.aircraft}" is unknown'
-                )
-            return cruise
+            return load_profile(self.aircraft).envelope.cruise_speed_mps
         return PAPER_SPEED_FRACTION * self.world_radius_m
 
     def usable_radius_m(self) -> float:
@@ -152,30 +159,15 @@ class CommonParams:
         return (1.0 - self.margin) * self.world_radius_m - self.agent_radius_m()
 
     def rates_hz(self) -> tuple[int, int, int]:
-        """(physics, planner, log) rates [Hz]."""
-        defaults = (120, 20, 10) if self.flyable or self.model == "jsbsim" else (1000, 1000, 50)
+        """(physics, planner, log) rates [Hz]: the scenario defaults, or 120 / 20 / 10 (flyable)."""
+        paper = SimulationSettings()
+        defaults = (
+            (JSBSIM_HZ, 20, 10)
+            if self.flyable or self.model == "jsbsim"
+            else (paper.physics_hz, paper.planner_hz, paper.log_hz)
+        )
         chosen = (self.physics_hz, self.planner_hz, self.log_hz)
         return tuple(d if c is None else c for c, d in zip(chosen, defaults, strict=True))  # type: ignore[return-value]
-
-
-def profile_cruise_speed_mps(aircraft: str) -> float | None:
-    """Cruise speed [m/s] of an aircraft profile, when the profile module can tell."""
-    try:
-        from atm_dnf import aircraft_profiles
-    except ImportError:
-        return None
-    load = getattr(aircraft_profiles, "load_profile", None)
-    if load is None:
-        return None
-    try:
-        profile = load(aircraft)
-    except Exception:  # an unknown profile is reported by the scenario loader
-        return None
-    for holder in (profile, getattr(profile, "envelope", None)):
-        value = getattr(holder, "cruise_speed_mps", None)
-        if value is not None:
-            return float(np.asarray(value).reshape(-1)[0])
-    return None
 
 
 @dataclass(frozen=True)

@@ -12,12 +12,15 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from atm_dnf.generators.common import CommonParams, GeometryError, Leg, check_legs, velocity
 from atm_dnf.state import FloatArray
+from atm_dnf.validation.rules import Rule
 
 
 @dataclass(frozen=True)
@@ -48,20 +51,14 @@ class FlowParams:
     spacing_m: float | None = None
     stagger_m: float = 0.0
 
-    def problems(self) -> list[str]:
-        """Invalid values (empty when fine)."""
-        out = []
-        if self.n_flows < 2:
-            out.append(f"n_flows: expected an integer >= 2, got {self.n_flows!r}")
-        if self.per_flow < 1:
-            out.append(f"per_flow: expected a positive integer, got {self.per_flow!r}")
-        if not 0.0 < self.spread_deg <= 360.0:
-            out.append(f"spread_deg: expected a number in (0, 360], got {self.spread_deg!r}")
-        if self.spacing_m is not None and not self.spacing_m > 0:
-            out.append(f"spacing_m: expected a positive number, got {self.spacing_m!r}")
-        if self.stagger_m < 0:
-            out.append(f"stagger_m: expected a number >= 0, got {self.stagger_m!r}")
-        return out
+    RULES: ClassVar[Mapping[str, Rule]] = {
+        "n_flows": Rule(low=2),
+        "per_flow": Rule(low=1),
+        "spread_deg": Rule(low=0, low_open=True, high=360),
+        "spacing_m": Rule(low=0, low_open=True),
+        "stagger_m": Rule(low=0),
+    }
+    """Bounds of each field."""
 
 
 def converging_flows(
@@ -124,22 +121,13 @@ class RingParams:
     goal_jitter_deg: float = 5.0
     max_tries: int = 200
 
-    def problems(self) -> list[str]:
-        """Invalid values (empty when fine)."""
-        out = []
-        if self.n_aircraft < 2:
-            out.append(f"n_aircraft: expected an integer >= 2, got {self.n_aircraft!r}")
-        if not 0.0 < self.radius_fraction <= 1.0:
-            out.append(
-                f"radius_fraction: expected a number in (0, 1], got {self.radius_fraction!r}"
-            )
-        if not 0.0 <= self.goal_jitter_deg < 90.0:
-            out.append(
-                f"goal_jitter_deg: expected a number in [0, 90), got {self.goal_jitter_deg!r}"
-            )
-        if self.max_tries < 1:
-            out.append(f"max_tries: expected a positive integer, got {self.max_tries!r}")
-        return out
+    RULES: ClassVar[Mapping[str, Rule]] = {
+        "n_aircraft": Rule(low=2),
+        "radius_fraction": Rule(low=0, low_open=True, high=1),
+        "goal_jitter_deg": Rule(low=0, high=90, high_open=True),
+        "max_tries": Rule(low=1),
+    }
+    """Bounds of each field."""
 
 
 def ring(

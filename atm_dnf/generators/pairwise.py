@@ -17,7 +17,9 @@ geometry, a random overall heading unless ``heading_deg`` is given) and
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -29,8 +31,12 @@ from atm_dnf.generators.common import (
     fill_time_s,
     velocity,
 )
-from atm_dnf.generators.params import range_problem
 from atm_dnf.state import FloatArray
+from atm_dnf.validation.rules import Rule
+
+_POSITIVE = Rule(low=0, low_open=True)
+_RANGE = Rule(ordered=True)
+_POSITIVE_RANGE = Rule(low=0, low_open=True, ordered=True)
 
 
 @dataclass(frozen=True)
@@ -64,14 +70,8 @@ class PairParams:
     miss_vertical_m: float = 0.0
     t_cpa_s: float | None = None
 
-    def problems(self) -> list[str]:
-        """Invalid values (empty when fine)."""
-        out = []
-        if self.speed_ratio is not None and not self.speed_ratio > 0:
-            out.append(f"speed_ratio: expected a positive number, got {self.speed_ratio!r}")
-        if self.t_cpa_s is not None and not self.t_cpa_s > 0:
-            out.append(f"t_cpa_s: expected a positive number, got {self.t_cpa_s!r}")
-        return out
+    RULES: ClassVar[Mapping[str, Rule]] = {"speed_ratio": _POSITIVE, "t_cpa_s": _POSITIVE}
+    """Bounds of each field."""
 
 
 DEFAULT_ANGLE_DEG = {"head_on": 180.0, "crossing": 90.0, "overtaking": 0.0, "vertical": 90.0}
@@ -205,27 +205,18 @@ class RandomPairParams:
     heading_deg: tuple[float, float] = (0.0, 360.0)
     max_tries: int = 1000
 
-    def problems(self) -> list[str]:
-        """Invalid values (empty when fine)."""
-        out: list[str] = []
-        for name in (
-            "relative_bearing_deg",
-            "closing_speed_mps",
-            "horizontal_speed_mps",
-            "vertical_rate_mps",
-            "t_cpa_s",
-            "miss_horizontal_m",
-            "miss_vertical_m",
-            "heading_deg",
-        ):
-            out += range_problem(name, getattr(self, name))
-        for name in ("closing_speed_mps", "horizontal_speed_mps", "t_cpa_s"):
-            value = getattr(self, name)
-            if value is not None and not value[0] > 0:
-                out.append(f"{name}: expected positive bounds, got [{value[0]!r}, {value[1]!r}]")
-        if self.max_tries < 1:
-            out.append(f"max_tries: expected a positive integer, got {self.max_tries!r}")
-        return out
+    RULES: ClassVar[Mapping[str, Rule]] = {
+        "relative_bearing_deg": _RANGE,
+        "closing_speed_mps": _POSITIVE_RANGE,
+        "horizontal_speed_mps": _POSITIVE_RANGE,
+        "vertical_rate_mps": _RANGE,
+        "t_cpa_s": _POSITIVE_RANGE,
+        "miss_horizontal_m": _RANGE,
+        "miss_vertical_m": _RANGE,
+        "heading_deg": _RANGE,
+        "max_tries": Rule(low=1),
+    }
+    """Bounds of each field: ranges ``[lo, hi]`` with ``lo <= hi``."""
 
 
 def random_pair(

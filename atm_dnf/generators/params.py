@@ -3,10 +3,13 @@
 Every encounter generator declares its parameters as a frozen dataclass whose
 field names carry their units (``angle_deg``, ``t_cpa_s``). A field that is
 ``None`` by default takes a value relative to the world scale (documented on
-the field). :func:`parse_params` checks user values against the type hints
-with :mod:`atm_dnf.scenario.fields` and reports every problem at once.
-Ranges of random draws are ``tuple[float, float]`` fields (``[lo, hi]`` in
-TOML, ``lo <= hi``).
+the field). The bounds of each field are declared beside it, in the class's
+``RULES`` (field name -> :class:`~atm_dnf.validation.rules.Rule`, the rule
+style of every input file); relations between fields, if any, in its
+``problems()`` method. :func:`parse_params` checks user values with
+:mod:`atm_dnf.validation` and reports every problem at once. Ranges of random
+draws are ``tuple[float, float]`` fields (``[lo, hi]`` in TOML, a rule with
+``ordered=True`` asks ``lo <= hi``).
 """
 
 from __future__ import annotations
@@ -16,8 +19,8 @@ import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from atm_dnf.errors import InputError
-from atm_dnf.scenario.fields import NO_RULE, Bad, Problems, check_value, show
+from atm_dnf.validation.problems import Problems
+from atm_dnf.validation.rules import NO_RULE, Bad, Rule, check_value, show
 
 try:  # Python 3.11+
     import tomllib
@@ -54,6 +57,7 @@ def parse_params(cls: type[P], values: Mapping[str, Any], source: str, prefix: s
     problems = Problems(source)
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    rules: dict[str, Rule] = getattr(cls, "RULES", {})
     kwargs: dict[str, Any] = {}
     for key in values:
         if key not in names:
@@ -64,20 +68,19 @@ def parse_params(cls: type[P], values: Mapping[str, Any], source: str, prefix: s
         if optional and (value is None or value == "none"):
             kwargs[name] = None
             continue
-        checked = check_value(value, hint, NO_RULE)
+        checked = check_value(value, hint, rules.get(name, NO_RULE))
         if isinstance(checked, Bad):
             got = checked.got if checked.got is not None else show(value)
             problems.add(prefix + name, checked.expected, got)
             continue
         kwargs[name] = checked
-    if problems.lines:
-        raise InputError(problems.lines)
+    problems.raise_if_any()
     params = cls(**kwargs)
-    check = getattr(params, "problems", None)
-    if check is not None:
-        lines = [f"{source}: {prefix}{line}" for line in check()]
-        if lines:
-            raise InputError(lines)
+    relations = getattr(params, "problems", None)
+    if relations is not None:
+        for key, expected, got in relations():
+            problems.add(prefix + key, expected, got)
+    problems.raise_if_any()
     return params
 
 
@@ -100,13 +103,5 @@ def parse_words(words: list[str], source: str) -> dict[str, Any]:
             out[key] = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             out[key] = text
-    if problems.lines:
-        raise InputError(problems.lines)
+    problems.raise_if_any()
     return out
-
-
-def range_problem(name: str, value: tuple[float, float] | None) -> list[str]:
-    """One problem line when a ``[lo, hi]`` range has ``lo > hi``."""
-    if value is not None and value[0] > value[1]:
-        return [f"{name}: expected [lo, hi] with lo <= hi, got [{value[0]!r}, {value[1]!r}]"]
-    return []

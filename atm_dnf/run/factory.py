@@ -25,7 +25,7 @@ def make_envelope(scenario: Scenario) -> Envelope | None:
     """Envelope of every aircraft for the ``flyable`` policy, else None."""
     if scenario.simulation.speed_policy != "flyable":
         return None
-    from atm_dnf.aircraft_profiles import envelope_for_agents
+    from atm_dnf.scenario.aircraft import envelope_for_agents
 
     return envelope_for_agents(scenario)
 

@@ -2,7 +2,10 @@
 
 Called by :func:`atm_dnf.scenario.loader.parse_scenario` on the checked but
 not yet built tables, so that a bad value is reported once (by the key check)
-and never again by a check that depends on it.
+and never again by a check that depends on it. Every check that a later
+stage would make (the JSBSim model, MAVLink surveillance, the UDP transport,
+the log's memory) is made here, so that what ``atm-dnf run`` would reject,
+``atm-dnf validate`` rejects.
 
 Workspace rule: an agent's start and goal CENTRES must lie strictly inside the
 sphere of ``world.radius_m``. The sphere of the agent itself may cross the
@@ -14,43 +17,56 @@ sphere inside would reject the paper's scenario.
 
 from __future__ import annotations
 
-import importlib
 import math
 import re
-from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from atm_dnf.errors import InputError
 from atm_dnf.paths import aircraft_dir
-from atm_dnf.scenario.fields import Problems, show
-from atm_dnf.scenario.loader import INVALID, Parsed, field_value, key_of
+from atm_dnf.profiles import JSBSIM_HZ, load_profile
+from atm_dnf.scenario.applicability import ALL_INTRUDER_FIELDS, INTRUDER_FIELDS, USED_ONLY_WITH
+from atm_dnf.scenario.memory import (
+    MEMORY_FRACTION,
+    available_memory_bytes,
+    estimate_run_bytes,
+    gib,
+)
 from atm_dnf.scenario.model import (
+    MAVLINK_MAX_FLEET,
     AgentSpec,
     IntruderSpec,
+    PlannerParams,
     Scenario,
     SimulationSettings,
     SurveillanceSettings,
     World,
 )
+from atm_dnf.scenario.schema import SCENARIO_SCHEMA
+from atm_dnf.validation.problems import Problems
+from atm_dnf.validation.rules import show
+from atm_dnf.validation.tables import INVALID, field_default, field_value, given, key_of
 
 _TICK_TOLERANCE = 1e-9
-#: JSBSim's frame rate [Hz] (= atm_dnf.dynamics.jsbsim_fdm.JSBSIM_HZ, not imported so that
-#: validating a scenario does not load JSBSim; a test checks they agree).
-JSBSIM_HZ = 120
 """[-] relative tolerance on physics_hz / rate_hz being a whole number."""
 
 _AIRCRAFT_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
+_TABLES: dict[str, type] = {
+    "world": World,
+    "simulation": SimulationSettings,
+    "planner": PlannerParams,
+    "surveillance": SurveillanceSettings,
+}
 
-def check_consistency(parsed: Parsed, problems: Problems) -> None:
-    """Add the problems of cross-key rules to ``problems``."""
-    sim = field_value(Scenario, parsed, "simulation")
-    surv = field_value(Scenario, parsed, "surveillance")
-    world = field_value(Scenario, parsed, "world")
-    agents = field_value(Scenario, parsed, "agents")
-    agents = [] if agents is INVALID else list(agents)
-    if field_value(Scenario, parsed, "agents") is not INVALID and not agents:
+
+def check_consistency(parsed: Any, problems: Problems) -> None:
+    """Add the problems (and warnings) of cross-key rules to ``problems``."""
+    sim = _get(Scenario, parsed, "simulation")
+    surv = _get(Scenario, parsed, "surveillance")
+    world = _get(Scenario, parsed, "world")
+    agents_value = _get(Scenario, parsed, "agents")
+    agents = [] if agents_value is INVALID else list(agents_value)
+    if agents_value is not INVALID and not agents:
         problems.add("agents", "at least one [[agents]] table", "none")
     _check_rates(sim, surv, problems)
     _check_jsbsim_rates(sim, problems)
@@ -58,18 +74,17 @@ def check_consistency(parsed: Parsed, problems: Problems) -> None:
     _check_agents(world, agents, problems)
     _check_aircraft(agents, problems)
     _check_surveillance(surv, agents, problems)
+    _check_mavlink_ids(surv, agents_value, problems)
+    _check_memory(sim, surv, agents_value, problems)
+    _check_ignored(parsed, agents, problems)
 
 
 def _get(cls: type, parsed: Any, name: str) -> Any:
-    return field_value(cls, parsed, name)
-
-
-def _given(parsed: Any, name: str) -> bool:
-    return isinstance(parsed, dict) and name in parsed
+    return field_value(SCENARIO_SCHEMA, cls, parsed, name)
 
 
 def _shown(parsed: Any, name: str, value: object) -> str:
-    return show(value) + ("" if _given(parsed, name) else " (the default)")
+    return show(value) + ("" if given(parsed, name) else " (the default)")
 
 
 def _check_rates(sim: Any, surv: Any, problems: Problems) -> None:
@@ -80,19 +95,18 @@ def _check_rates(sim: Any, surv: Any, problems: Problems) -> None:
     mavlink = _get(SurveillanceSettings, surv, "kind") == "mavlink"
     # A rate is checked where it is used: broadcasts exist with MAVLink surveillance
     # only (so a written-out default never fails). JSBSim's rates are checked below.
-    rates: list[tuple[Any, str, str, bool]] = [
-        (sim, "planner_hz", "simulation", True),
-        (sim, "log_hz", "simulation", True),
-        (surv, "rate_hz", "surveillance", mavlink),
+    rates: list[tuple[type, Any, str, str, bool]] = [
+        (SimulationSettings, sim, "planner_hz", "simulation", True),
+        (SimulationSettings, sim, "log_hz", "simulation", True),
+        (SurveillanceSettings, surv, "rate_hz", "surveillance", mavlink),
     ]
     intruders = _get(SurveillanceSettings, surv, "intruders")
     if intruders is not INVALID:
         for i, item in enumerate(intruders):
-            rates.append((item, "rate_hz", f"surveillance.intruders[{i}]", mavlink))
-    for table, name, prefix, active in rates:
+            rates.append((IntruderSpec, item, "rate_hz", f"surveillance.intruders[{i}]", mavlink))
+    for cls, table, name, prefix, active in rates:
         if not active or table is INVALID:
             continue
-        cls = IntruderSpec if "intruders" in prefix else _owner(prefix)
         rate = _get(cls, table, name)
         if rate is INVALID:
             continue
@@ -109,8 +123,8 @@ def _check_rates(sim: Any, surv: Any, problems: Problems) -> None:
 def _check_jsbsim_rates(sim: Any, problems: Problems) -> None:
     """model = "jsbsim": the simulation tick and the autopilot run on JSBSim's frames.
 
-    Both must divide JSBSim's 120 Hz; they need not divide each other (the model
-    counts autopilot frames from the reset, whatever the steps).
+    Both must divide :data:`~atm_dnf.profiles.JSBSIM_HZ`; they need not divide
+    each other (the model counts autopilot frames from the reset, whatever the steps).
     """
     if _get(SimulationSettings, sim, "model") != "jsbsim":
         return
@@ -124,10 +138,6 @@ def _check_jsbsim_rates(sim: Any, problems: Problems) -> None:
                 f'a divisor of {JSBSIM_HZ} (JSBSim\'s rate) for model = "jsbsim"',
                 _shown(sim, name, rate),
             )
-
-
-def _owner(prefix: str) -> type:
-    return SimulationSettings if prefix == "simulation" else SurveillanceSettings
 
 
 def _check_policy(sim: Any, agents: list[Any], problems: Problems) -> None:
@@ -172,7 +182,7 @@ def _check_agents(world: Any, agents: list[Any], problems: Problems) -> None:
             angles = _get(AgentSpec, agent, name)
             if angles is not INVALID and not abs(angles[index]) < math.pi / 2:
                 problems.add(
-                    key_of(agent, name, f"agents[{i}]"),
+                    key_of(SCENARIO_SCHEMA, AgentSpec, agent, name, f"agents[{i}]"),
                     f"an elevation (value {index + 1}) strictly between -90 and 90 deg",
                     f"{math.degrees(angles[index]):.6g} deg",
                 )
@@ -205,17 +215,8 @@ def _check_agents(world: Any, agents: list[Any], problems: Problems) -> None:
             placed.append((i, centre, size))
 
 
-def _profile_loader() -> Callable[[Path], object] | None:
-    try:
-        module = importlib.import_module("atm_dnf.aircraft_profiles")
-    except ModuleNotFoundError:
-        return None
-    loader = getattr(module, "load_profile", None)
-    return loader if callable(loader) else None
-
-
 def _check_aircraft(agents: list[Any], problems: Problems) -> None:
-    """Every named profile exists as ``aircraft_dir()/<name>.toml`` (and is valid).
+    """Every named profile exists as ``aircraft_dir()/<name>.toml`` and is valid.
 
     A missing profile is reported at every agent naming it; the problems of an
     existing but invalid profile are reported once, at the first agent naming it.
@@ -236,8 +237,7 @@ def _check_aircraft(agents: list[Any], problems: Problems) -> None:
                 expected = f"a profile file {folder / '<name>.toml'}"
             problems.add(key, expected, show(name))
             continue
-        load_profile = _profile_loader()
-        if load_profile is None or name in loaded:
+        if name in loaded:
             continue
         loaded.add(name)
         try:
@@ -248,32 +248,162 @@ def _check_aircraft(agents: list[Any], problems: Problems) -> None:
 
 
 def _check_surveillance(surv: Any, agents: list[Any], problems: Problems) -> None:
-    """Signing needs a passphrase; a false_position intruder needs a real target."""
-    if _get(SurveillanceSettings, surv, "signing") is True:
+    """Signing needs a passphrase; intruders: a real target, their own fields, no UDP."""
+    mavlink = _get(SurveillanceSettings, surv, "kind") == "mavlink"
+    if mavlink and _get(SurveillanceSettings, surv, "signing") is True:
         passphrase = _get(SurveillanceSettings, surv, "key_passphrase")
         if passphrase is not INVALID and not passphrase.strip():
             problems.add(
                 "surveillance.key_passphrase",
                 "a non-empty passphrase (required by signing = true)",
-                show(passphrase) if _given(surv, "key_passphrase") else "nothing",
+                show(passphrase) if given(surv, "key_passphrase") else "nothing",
             )
     intruders = _get(SurveillanceSettings, surv, "intruders")
     if intruders is INVALID:
         return
+    if mavlink and intruders and _get(SurveillanceSettings, surv, "transport") == "udp":
+        problems.add(
+            "surveillance.intruders",
+            'no intruders with transport = "udp" (the UDP transport flies the fleet only; '
+            'use "memory")',
+            f"{len(intruders)} intruder(s)",
+        )
     ids: list[str] = []
     for agent in agents:
         ident = _get(AgentSpec, agent, "id")
         if ident is not INVALID and ident not in ids:
             ids.append(ident)
     for i, item in enumerate(intruders):
-        if _get(IntruderSpec, item, "kind") != "false_position":
+        kind = _get(IntruderSpec, item, "kind")
+        if item is INVALID or kind is INVALID:
+            continue
+        prefix = f"surveillance.intruders[{i}]"
+        for name in ALL_INTRUDER_FIELDS:
+            if name in INTRUDER_FIELDS[kind]:
+                continue
+            if not _set_apart_from_default(IntruderSpec, item, name):
+                continue
+            users = [k for k, names in INTRUDER_FIELDS.items() if name in names]
+            problems.add(
+                key_of(SCENARIO_SCHEMA, IntruderSpec, item, name, prefix),
+                f'no {name} for kind = "{kind}" (only kind = "{users[0]}" uses it)',
+                show(item[name]),
+            )
+        if kind != "false_position":
             continue
         target = _get(IntruderSpec, item, "target")
-        if target is INVALID:
-            continue
-        if target not in ids:
+        if target is not INVALID and target not in ids:
             problems.add(
-                f"surveillance.intruders[{i}].target",
+                f"{prefix}.target",
                 'an agent id (required by kind = "false_position"; one of ' + ", ".join(ids) + ")",
                 "nothing" if target is None else show(target),
             )
+
+
+def _check_mavlink_ids(surv: Any, agents: Any, problems: Problems) -> None:
+    """MAVLink: at most MAVLINK_MAX_FLEET aircraft, ghost ids outside the fleet's 1..N."""
+    if agents is INVALID or _get(SurveillanceSettings, surv, "kind") != "mavlink":
+        return
+    n = len(agents)
+    if n > MAVLINK_MAX_FLEET:
+        problems.add(
+            "agents",
+            f'at most {MAVLINK_MAX_FLEET} aircraft with surveillance.kind = "mavlink" '
+            f"(aircraft k has MAVLink system id k + 1; ids {MAVLINK_MAX_FLEET + 1}..255 "
+            "are left to other transmitters)",
+            f"{n} aircraft",
+        )
+    intruders = _get(SurveillanceSettings, surv, "intruders")
+    if intruders is INVALID:
+        return
+    for i, item in enumerate(intruders):
+        if _get(IntruderSpec, item, "kind") != "ghost":
+            continue
+        system_id = _get(IntruderSpec, item, "system_id")
+        if system_id is not INVALID and 1 <= system_id <= n:
+            problems.add(
+                f"surveillance.intruders[{i}].system_id",
+                f"a system id outside the fleet's 1..{n} (aircraft k has system id k + 1)",
+                _shown(item, "system_id", system_id),
+            )
+
+
+def _check_memory(sim: Any, surv: Any, agents: Any, problems: Problems) -> None:
+    """The run's log must fit in MEMORY_FRACTION of the memory available now."""
+    values = [
+        _get(SimulationSettings, sim, name) for name in ("duration_s", "physics_hz", "log_hz")
+    ]
+    model = _get(SimulationSettings, sim, "model")
+    kind = _get(SurveillanceSettings, surv, "kind")
+    if INVALID in (*values, model, kind) or agents is INVALID or not agents:
+        return
+    duration_s, physics_hz, log_hz = values
+    intruders = _get(SurveillanceSettings, surv, "intruders")
+    mavlink = kind == "mavlink"
+    size = estimate_run_bytes(
+        duration_s=duration_s,
+        physics_hz=physics_hz,
+        log_hz=min(log_hz, physics_hz),
+        n_agents=len(agents),
+        jsbsim=model == "jsbsim",
+        broadcast_hz=_get(SurveillanceSettings, surv, "rate_hz") if mavlink else None,
+        n_intruders=len(intruders) if mavlink and intruders is not INVALID else 0,
+    )
+    available = available_memory_bytes()
+    if available is None or size.total_bytes <= MEMORY_FRACTION * available:
+        return
+    problems.add(
+        "simulation.duration_s",
+        f"a run whose log fits in {MEMORY_FRACTION:g} of the memory available "
+        f"({gib(MEMORY_FRACTION * available)} of {gib(available)}; estimated "
+        f"{gib(size.total_bytes)} for {size.log_samples:.3g} log samples x "
+        f"{size.n_agents} aircraft: shorten duration_s or lower log_hz)",
+        _shown(sim, "duration_s", duration_s),
+    )
+
+
+def _set_apart_from_default(cls: type, parsed: Any, name: str) -> bool:
+    """The file gave ``name`` a valid value that differs from the default."""
+    if not given(parsed, name) or parsed[name] is INVALID:
+        return False
+    value = parsed[name]
+    if isinstance(value, list):  # an array of tables
+        return bool(value)
+    if isinstance(value, dict):  # a sub-table
+        return True
+    return bool(value != field_default(cls, name))
+
+
+def _check_ignored(parsed: Any, agents: list[Any], problems: Problems) -> None:
+    """Warn about every setting that the chosen kinds never read (see applicability)."""
+    settings = {name: _get(Scenario, parsed, name) for name in _TABLES}  # name -> Parsed
+    tables: list[tuple[type, Any, str]] = [
+        (cls, settings[name], name) for name, cls in _TABLES.items()
+    ]
+    tables += [(AgentSpec, agent, f"agents[{i}]") for i, agent in enumerate(agents)]
+    for cls, table, prefix in tables:
+        if table is INVALID:
+            continue
+        for (owner, name), alternatives in USED_ONLY_WITH.items():
+            if owner is not cls or not _set_apart_from_default(cls, table, name):
+                continue
+            holds = [
+                all(_value(settings, s.table, s.key) in s.values for s in alt)
+                for alt in alternatives
+            ]
+            if any(holds) or any(_unknown(settings, alt) for alt in alternatives):
+                continue
+            need = " or ".join(" and ".join(s.describe() for s in alt) for alt in alternatives)
+            problems.warn(
+                key_of(SCENARIO_SCHEMA, cls, table, name, prefix),
+                f"ignored: read only with {need}; got {show(table[name])}",
+            )
+
+
+def _value(settings: dict[str, Any], table: str, key: str) -> Any:
+    return _get(_TABLES[table], settings[table], key)
+
+
+def _unknown(settings: dict[str, Any], alternative: tuple[Any, ...]) -> bool:
+    """A condition that cannot be decided because a setting it reads was invalid."""
+    return any(_value(settings, s.table, s.key) is INVALID for s in alternative)

@@ -4,12 +4,28 @@ Files are turned into these by :mod:`atm_dnf.scenario.loader` (which validates
 everything first); nothing downstream re-checks user input. Field names follow
 the TOML keys of ``schema_version = 1`` except that ``*_deg`` keys become
 ``*_rad`` fields here.
+
+Every default of a scenario setting is declared here and nowhere else: the
+planners, the baselines, the capture rule and the generators read them from
+these dataclasses (``PlannerParams()`` is the paper's parameter set).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+
+MAVLINK_MAX_FLEET = 199
+"""Most aircraft that MAVLink surveillance carries.
+
+MAVLink's system id is one byte and 0 addresses everyone, so a transmitter
+is 1..255. Aircraft k of the fleet (from 0) has system id k + 1 (and the
+made-up ICAO address ``0xA80000 + id``), so the fleet takes 1..N; ids
+200..255 are left to transmitters outside the fleet, such as a ghost
+intruder (default ``system_id = 200``). The same limit is
+``atm_dnf.surveillance.mavlink_surveillance.MAX_FLEET`` (which should import
+it from here); the scenario checks enforce it before any run.
+"""
 
 
 @dataclass(frozen=True)

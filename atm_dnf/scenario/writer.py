@@ -1,14 +1,16 @@
-"""Writing a :class:`Scenario` back as a ``schema_version = 1`` TOML file.
+"""Writing a :class:`Scenario` back as a ``schema_version = 1`` TOML file (with tomli-w).
 
-For scripts that generate encounters: ``parse_scenario(tomllib.loads(
-scenario_to_toml(s))) == s`` holds exactly. Angles (``*_rad`` fields) are
-written in degrees (``*_deg``) when some decimal degree value converts back
-to the very same radian float, which is always the case for angles that were
-read from degrees; otherwise (about one radian value in ten computed in
-radians) the vector is written in radians under its ``*_rad`` key, which the
-loader accepts too. Floats are written with ``repr`` (shortest exact form).
-A small writer of our own: the standard library reads TOML but does not
-write it.
+For scripts that generate encounters and for the run folder's
+``scenario.toml``: ``parse_scenario(tomllib.loads(scenario_to_toml(s))) == s``
+holds exactly. :func:`scenario_table` turns the dataclasses into the TOML
+table (key order: the fields' order; ``None`` fields left out, as TOML has no
+null); tomli-w writes it (floats as ``repr``, the shortest exact form, so
+every float reads back bit for bit). Angles (``*_rad`` fields) are written
+in degrees (``*_deg``) when some decimal degree value converts back to the
+very same radian float, which is always the case for angles that were read
+from degrees; otherwise (about one radian value in ten computed in radians)
+the vector is written in radians under its ``*_rad`` key, which the loader
+accepts too. A header comment, if given, opens the file.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import dataclasses
 import math
 from pathlib import Path
 from typing import Any
+
+import tomli_w
 
 from atm_dnf.scenario.model import Scenario
 
@@ -43,21 +47,9 @@ def scenario_to_toml(scenario: Scenario, *, header: str = "", include_defaults: 
     str
         UTF-8 TOML text ending with a newline.
     """
-    lines = [f"# {line}".rstrip() for line in header.splitlines()]
-    if lines:
-        lines.append("")
-    for name in _HEAD:
-        lines.append(f"{name} = {_value(getattr(scenario, name))}")
-    for f in dataclasses.fields(scenario):
-        if f.name in _HEAD or f.name in _SKIPPED:
-            continue
-        value = getattr(scenario, f.name)
-        if isinstance(value, tuple):
-            for item in value:
-                lines += ["", f"[[{f.name}]]", *_table_lines(item, f.name, include_defaults)]
-        else:
-            lines += ["", f"[{f.name}]", *_table_lines(value, f.name, include_defaults)]
-    return "\n".join(lines) + "\n"
+    comment = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
+    body = tomli_w.dumps(scenario_table(scenario, include_defaults=include_defaults))
+    return comment + ("\n" if comment else "") + body
 
 
 def save_scenario(
@@ -71,31 +63,39 @@ def save_scenario(
     return path
 
 
-def _table_lines(obj: Any, prefix: str, include_defaults: bool) -> list[str]:
-    """``key = value`` lines of one dataclass, then its arrays of tables."""
-    lines: list[str] = []
-    arrays: list[tuple[str, tuple[Any, ...]]] = []
+def scenario_table(scenario: Scenario, *, include_defaults: bool = True) -> dict[str, Any]:
+    """The TOML table of ``scenario`` (parsing it gives the scenario back exactly)."""
+    table: dict[str, Any] = {name: getattr(scenario, name) for name in _HEAD}
+    for f in dataclasses.fields(scenario):
+        if f.name in _HEAD or f.name in _SKIPPED:
+            continue
+        value = getattr(scenario, f.name)
+        if isinstance(value, tuple):
+            table[f.name] = [_table(item, include_defaults) for item in value]
+        else:
+            table[f.name] = _table(value, include_defaults)
+    return table
+
+
+def _table(obj: Any, include_defaults: bool) -> dict[str, Any]:
+    """One dataclass as a TOML table (nested dataclasses as sub-tables)."""
+    out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         if value is None or (not include_defaults and _is_default(f, value)):
             continue
         if isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
-            arrays.append((f.name, value))
+            out[f.name] = [_table(item, True) for item in value]
         elif isinstance(value, tuple) and not value and f.name == "intruders":
             continue
         elif dataclasses.is_dataclass(value):
-            inner = ", ".join(
-                f"{g.name} = {_value(getattr(value, g.name))}" for g in dataclasses.fields(value)
-            )
-            lines.append(f"{f.name} = {{ {inner} }}")
+            out[f.name] = _table(value, True)
         elif f.name.endswith("_rad"):
-            lines.append(_angle_line(f.name, value))
+            key, written = _angle(f.name, value)
+            out[key] = written
         else:
-            lines.append(f"{f.name} = {_value(value)}")
-    for name, items in arrays:
-        for item in items:
-            lines += ["", f"[[{prefix}.{name}]]", *_table_lines(item, f"{prefix}.{name}", True)]
-    return lines
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+    return out
 
 
 def _is_default(f: dataclasses.Field[Any], value: object) -> bool:
@@ -104,11 +104,12 @@ def _is_default(f: dataclasses.Field[Any], value: object) -> bool:
     return False
 
 
-def _angle_line(name: str, radians: tuple[float, ...]) -> str:
+def _angle(name: str, radians: tuple[float, ...]) -> tuple[str, list[float]]:
+    """(key, values): degrees under ``*_deg`` when exact, else radians under ``*_rad``."""
     degrees = [degrees_exact(x) for x in radians]
     if all(d is not None for d in degrees):
-        return f"{name[: -len('_rad')]}_deg = {_value(tuple(degrees))}"
-    return f"{name} = {_value(radians)}"
+        return name[: -len("_rad")] + "_deg", [float(d) for d in degrees if d is not None]
+    return name, list(radians)
 
 
 def degrees_exact(radians: float) -> float | None:
@@ -122,46 +123,3 @@ def degrees_exact(radians: float) -> float | None:
         candidates += [low, high]
     exact = [d for d in candidates if math.radians(d) == radians]
     return min(exact, key=lambda d: len(repr(d))) if exact else None
-
-
-def _value(value: object) -> str:
-    """TOML literal of a scalar, string or tuple of scalars."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return _string(value)
-    if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(_value(v) for v in value) + "]"
-    raise TypeError(f"cannot write {type(value).__name__} to TOML")
-
-
-_ESCAPES = {
-    '"': '\\"',
-    "\\": "\\\\",
-    "\b": "\\b",
-    "\t": "\\t",
-    "\n": "\\n",
-    "\f": "\\f",
-    "\r": "\\r",
-}
-
-
-def _string(text: str) -> str:
-    """A TOML basic string: quotes, backslashes and control characters escaped."""
-    out = []
-    for char in text:
-        if char in _ESCAPES:
-            out.append(_ESCAPES[char])
-        elif ord(char) < 0x20 or ord(char) == 0x7F:
-            out.append(f"\\u{ord(char):04X}")
-        else:
-            out.append(char)
-    return '"' + "".join(out) + '"'

@@ -1,50 +1,25 @@
-"""Checking one TOML value against a field of the scenario dataclasses.
+"""Checking one TOML value against a dataclass field: its type hint plus a :class:`Rule`.
 
-Used by :mod:`atm_dnf.scenario.loader`. A :class:`Rule` adds bounds and enum
-choices to what the dataclass type hint already says (``float``, ``int``,
-``str``, ``bool``, ``tuple[float, float, float]``, ``X | None``).
-:class:`Problems` collects one line per problem, in the form of
-:func:`atm_dnf.errors.problem`, so that the loader can report everything that
-is wrong with a file at once.
+The one rule style of every input file. A :class:`Rule` adds bounds, enum
+choices and range order to what the dataclass type hint already says
+(``float``, ``int``, ``str``, ``bool``, ``tuple[float, ...]``, ``X | None``);
+:func:`check_value` returns the converted value or a :class:`Bad` with the
+words of what was expected. Bounds apply to the number as the file writes it
+(an angle in degrees when the key is ``*_deg``), so angle fields carry only
+unit-free bounds (a sign).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from atm_dnf.errors import problem
-
 MISSING = object()
 """Marker for an absent key (shown as ``got nothing``)."""
-
-
-class Problems:
-    """Collector of problem lines for one source file.
-
-    Parameters
-    ----------
-    source : str
-        How the file is named in every line (as the user typed it).
-    """
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-        self.lines: list[str] = []
-
-    def add(self, key: str, expected: str, got: str | None = None) -> None:
-        """Record ``source: key: expected ..., got ...``."""
-        self.lines.append(problem(self.source, key, expected, got))
-
-    def extend(self, lines: Sequence[str]) -> None:
-        """Record lines that are already formatted."""
-        self.lines.extend(lines)
-
-    def __len__(self) -> int:
-        return len(self.lines)
 
 
 def show(value: object) -> str:
@@ -109,6 +84,8 @@ class Rule:
         A string must not be empty.
     probability : bool
         Shorthand wording for [0, 1].
+    ordered : bool
+        A vector must be non-decreasing (a ``[lo, hi]`` range of a random draw).
     """
 
     low: float | None = None
@@ -120,6 +97,7 @@ class Rule:
     required: bool = False
     nonempty: bool = False
     probability: bool = False
+    ordered: bool = False
 
     def describe_number(self, integer: bool, plural: bool = False) -> str:
         """Words for the expected number, e.g. ``"a positive number"``."""
@@ -180,7 +158,7 @@ def check_number(value: object, rule: Rule, integer: bool) -> object:
 
 def check_vector(value: object, n: int, rule: Rule) -> object:
     """An array of ``n`` finite numbers converted to a tuple of floats, or :class:`Bad`."""
-    if rule.low is None and rule.high is None and not rule.probability:
+    if rule.low is None and rule.high is None and not rule.probability and not rule.allow_inf:
         expected = f"{n} finite numbers"
     else:
         expected = f"{n} {rule.describe_number(integer=False, plural=True)}"
@@ -188,12 +166,14 @@ def check_vector(value: object, n: int, rule: Rule) -> object:
         return Bad(expected)
     if len(value) != n:
         return Bad(expected, f"{len(value)}: {show(value)}")
-    out = []
+    out: list[float] = []
     for item in value:
         converted = check_number(item, rule, integer=False)
         if isinstance(converted, Bad):
             return Bad(expected)
-        out.append(converted)
+        out.append(float(converted))  # type: ignore[arg-type]
+    if rule.ordered and any(b < a for a, b in itertools.pairwise(out)):
+        return Bad(f"[lo, hi] with lo <= hi ({expected})", show(value))
     return tuple(out)
 
 
