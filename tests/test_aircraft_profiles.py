@@ -72,8 +72,7 @@ def test_every_problem_is_one_line_naming_file_and_key(tmp_path: Path) -> None:
     problems = info.value.problems
     assert f"{path}: envelope.max_bank_deg: expected a positive number, got -3" in problems
     assert any(
-        p.startswith(f"{path}: autopilot.speed_kp: expected a finite number >= 0")
-        for p in problems
+        p.startswith(f"{path}: autopilot.speed_kp: expected a finite number >= 0") for p in problems
     )
     assert any(p.startswith(f"{path}: failure.min_agl_ft: expected a known key") for p in problems)
     assert any(p.startswith(f"{path}: jsbsim.engine: expected") for p in problems)
