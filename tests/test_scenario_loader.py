@@ -145,6 +145,8 @@ def _rich_scenario(seed: int) -> Scenario:
     )  # fmt: skip
 
 
+# The rich scenario sets every optional part, also those its kinds ignore (warned about).
+@pytest.mark.filterwarnings("ignore::atm_dnf.errors.InputWarning")
 @pytest.mark.parametrize("include_defaults", [True, False])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_round_trip_is_exact(seed: int, include_defaults: bool) -> None:

@@ -23,18 +23,28 @@ from atm_dnf.scenario.loader import load_scenario
 pytestmark = pytest.mark.slow
 
 
-def _jsbsim_scenarios() -> list[Path]:
-    paths = sorted(scenarios_dir().glob("*.toml"))
-    return [
-        p
-        for p in paths
-        if load_scenario(p).simulation.model == "jsbsim" and p.stem != "seed_4agents_c172p"
-    ]
+JSBSIM = (
+    "crossing_737_A320",
+    "crossing_c172p",
+    "headon_737",
+    "headon_c172p",
+    "ring_6_c172p",
+    "seed_4agents_c172p",
+)
+"""The shipped 6-DOF scenarios (named here, loaded inside the tests, so that one bad file
+fails its own test and not the collection of this module)."""
+
+COMPARED = "seed_4agents_c172p"  # flown by test_seed_4agents_c172p_compare
 
 
-@pytest.mark.parametrize("path", _jsbsim_scenarios(), ids=lambda p: p.stem)
-def test_shipped_6dof_scenario_is_safe_and_every_aircraft_is_captured(path: Path) -> None:
-    scenario = load_scenario(path)
+def test_the_list_names_every_shipped_jsbsim_scenario() -> None:
+    models = {p.stem: load_scenario(p).simulation.model for p in scenarios_dir().glob("*.toml")}
+    assert sorted(k for k, model in models.items() if model == "jsbsim") == list(JSBSIM)
+
+
+@pytest.mark.parametrize("name", sorted(set(JSBSIM) - {COMPARED}))
+def test_shipped_6dof_scenario_is_safe_and_every_aircraft_is_captured(name: str) -> None:
+    scenario = load_scenario(scenarios_dir() / f"{name}.toml")
     result = Simulation(scenario).run()
     assert result.status == "ok", result.reason
     pairs = summarise_pairs(scenario, result.t_s, result.position_m, result.active)
@@ -44,7 +54,7 @@ def test_shipped_6dof_scenario_is_safe_and_every_aircraft_is_captured(path: Path
 
 
 def test_seed_4agents_c172p_compare(tmp_path: Path) -> None:
-    scenario = load_scenario(scenarios_dir() / "seed_4agents_c172p.toml")
+    scenario = load_scenario(scenarios_dir() / f"{COMPARED}.toml")
     outcome = run_comparison(scenario, tmp_path, open_loop=False, plots=False)
     assert outcome.exit_code == 0, outcome.reasons
     for model in ("kinematic", "jsbsim"):

@@ -8,8 +8,6 @@ JSBSim scenarios are covered by the 6-DOF tests.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from atm_dnf.paths import scenarios_dir
@@ -17,20 +15,29 @@ from atm_dnf.run.folder import summarise_pairs, summary_frame
 from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.loader import load_scenario
 
+KINEMATIC = (
+    "crossing_90deg",
+    "headon_2agents",
+    "relations_3agents",
+    "ring_6agents",
+    "seed_4agents",
+    "vertical_3agents",
+)
+"""The shipped kinematic scenarios (named here, loaded inside the tests, so that one bad
+file fails its own test and not the collection of this module)."""
 
-def _kinematic_scenarios() -> list[Path]:
-    paths = sorted(scenarios_dir().glob("*.toml"))
-    return [
-        p
-        for p in paths
-        if load_scenario(p).simulation.model == "kinematic" and p.stem != "seed_4agents"
-    ]
+FLOWN_ELSEWHERE = {"seed_4agents"}  # tests/test_section_v.py
+
+
+def test_the_list_names_every_shipped_kinematic_scenario() -> None:
+    models = {p.stem: load_scenario(p).simulation.model for p in scenarios_dir().glob("*.toml")}
+    assert sorted(k for k, model in models.items() if model == "kinematic") == list(KINEMATIC)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", _kinematic_scenarios(), ids=lambda p: p.stem)
-def test_shipped_scenario_is_safe_and_converges(path: Path) -> None:
-    scenario = load_scenario(path)
+@pytest.mark.parametrize("name", sorted(set(KINEMATIC) - FLOWN_ELSEWHERE))
+def test_shipped_scenario_is_safe_and_converges(name: str) -> None:
+    scenario = load_scenario(scenarios_dir() / f"{name}.toml")
     result = Simulation(scenario).run()
     assert result.status == "ok", result.reason
     summary = summary_frame(result)
