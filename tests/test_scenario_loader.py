@@ -166,6 +166,11 @@ def test_shipped_scenario_loads_and_round_trips(path: Path, tmp_path: Path) -> N
     assert copy == scenario
     # angles from degrees go back to degrees (no `*_rad = ...` key is written)
     assert re.search(r"^\w+_rad\s*=", scenario_to_toml(scenario), flags=re.MULTILINE) is None
+    # readable: every vector on its own line, as in the hand-written files
+    text = scenario_to_toml(scenario, header="a run folder's scenario.toml")
+    assert text.startswith("# a run folder's scenario.toml\n\nschema_version = 1\n")
+    assert re.search(r"^position_m = \[[^\n]+\]$", text, flags=re.MULTILINE) is not None
+    assert re.search(r"\[\n", text) is None
 
 
 def test_shipped_scenarios_exist() -> None:

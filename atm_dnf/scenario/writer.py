@@ -5,7 +5,8 @@ For scripts that generate encounters and for the run folder's
 holds exactly. :func:`scenario_table` turns the dataclasses into the TOML
 table (key order: the fields' order; ``None`` fields left out, as TOML has no
 null); tomli-w writes it (floats as ``repr``, the shortest exact form, so
-every float reads back bit for bit). Angles (``*_rad`` fields) are written
+every float reads back bit for bit), and vectors of numbers are then put on
+one line each. Angles (``*_rad`` fields) are written
 in degrees (``*_deg``) when some decimal degree value converts back to the
 very same radian float, which is always the case for angles that were read
 from degrees; otherwise (about one radian value in ten computed in radians)
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +51,25 @@ def scenario_to_toml(scenario: Scenario, *, header: str = "", include_defaults: 
     """
     comment = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
     body = tomli_w.dumps(scenario_table(scenario, include_defaults=include_defaults))
-    return comment + ("\n" if comment else "") + body
+    return comment + ("\n" if comment else "") + _one_line_vectors(body)
+
+
+_VECTOR = re.compile(r"\[\n((?:    [^\[\]\n\"]+,\n)+)\]")
+"""An array tomli-w wrote one item per line, of items without brackets or quotes."""
+
+
+def _one_line_vectors(text: str) -> str:
+    """``[\\n    1.0,\\n    2.0,\\n]`` -> ``[1.0, 2.0]`` (numbers and booleans only).
+
+    tomli-w puts every array item on its own line; a position reads better on
+    one. Items with brackets or quotes are left as tomli-w wrote them.
+    """
+    return _VECTOR.sub(
+        lambda m: (
+            "[" + ", ".join(item.strip().rstrip(",") for item in m.group(1).splitlines()) + "]"
+        ),
+        text,
+    )
 
 
 def save_scenario(
