@@ -16,6 +16,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("atm_dnf", "autopilot", "analysis")
 PLAIN_IMPORT_PACKAGES = (
@@ -169,3 +171,36 @@ def test_the_validation_layers_import_plainly() -> None:
                 ):
                     offending.append(f"{path.name}:{node.lineno} getattr on a module")
     assert offending == []
+
+
+def _package(module: str) -> str:
+    """``atm_dnf.scenario.loader`` -> ``atm_dnf.scenario``; top-level modules stay whole."""
+    parts = module.split(".")
+    return ".".join(parts[:2]) if parts[0] == "atm_dnf" and len(parts) > 1 else parts[0]
+
+
+INPUT_LAYERS: dict[str, set[str]] = {
+    "atm_dnf.validation": {"atm_dnf.errors"},
+    "atm_dnf.profiles": {"atm_dnf.errors", "atm_dnf.validation", "atm_dnf.paths", "atm_dnf.state"},
+    "atm_dnf.scenario": {
+        "atm_dnf.errors",
+        "atm_dnf.validation",
+        "atm_dnf.paths",
+        "atm_dnf.state",
+        "atm_dnf.profiles",
+    },
+}
+"""What each input layer may import of atm_dnf (besides itself): the layers below it."""
+
+
+@pytest.mark.parametrize("layer", sorted(INPUT_LAYERS))
+def test_the_input_layers_import_only_the_layers_below(layer: str) -> None:
+    graph = _graph()
+    reached = {
+        _package(target)
+        for module, targets in graph.items()
+        if _package(module) == layer
+        for target in targets
+        if target.startswith("atm_dnf") and _package(target) != layer
+    }
+    assert reached <= INPUT_LAYERS[layer], reached - INPUT_LAYERS[layer]

@@ -116,7 +116,7 @@ class IntruderSpec:
     """
 
     kind: str
-    system_id: int = 200
+    system_id: int = MAVLINK_MAX_FLEET + 1  # 200, the first id outside any fleet
     position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     target: str | None = None
