@@ -142,6 +142,11 @@ def test_converging_flows_share_the_centre() -> None:
         ("random_pairwise", {"t_cpa_s": [2.0, 1.0]}, "t_cpa_s: expected [lo, hi] with lo <= hi"),
         ("ring", {"n_aircraft": 200}, "starts are"),
         ("crossing", {"speed_policy": "flyable"}, "aircraft: expected a profile name"),
+        ("crossing", {"aircraft": "no_such_plane"}, "aircraft: expected a valid aircraft profile"),
+        ("crossing", {"margin": 1.0}, "margin: expected a finite number >= 0 and < 1, got 1.0"),
+        ("ring", {"n_aircraft": 1}, "n_aircraft: expected an integer >= 2, got 1"),
+        ("converging_flows", {"spread_deg": 400.0}, "spread_deg: expected a finite number > 0"),
+        ("random_pairwise", {"closing_speed_mps": [0.0, 1.0]}, "closing_speed_mps: expected 2"),
     ],
 )
 def test_bad_parameters_are_input_errors(kind: str, params: dict, fragment: str) -> None:
