@@ -139,3 +139,16 @@ def test_a_bad_grid_value_is_named_once(tmp_path: Path) -> None:
     assert err.value.problems == [
         f'{study}: grid."planner.k": expected a positive number, got -1.0'
     ]
+
+
+def test_run_ids_stay_those_of_earlier_versions() -> None:
+    """A batch folder written before the tomli-w writer still resumes: same TOML, same ids.
+
+    The ids below were computed with the hand-written writer this one replaced.
+    """
+    runs = load_study(STUDIES / "ci_conflicts.toml").runs
+    assert [r.run_id for r in runs[:3]] == [
+        "2d54c51466ed5666",
+        "146a96c3a5af385c",
+        "d3375ff1064760cc",
+    ]
