@@ -113,7 +113,7 @@ def test_a_bad_study_is_refused_before_any_run(tmp_path: Path, capsys) -> None:
     expected = [
         "scenarios[0].file: expected an existing scenario file",
         "generators[0].kind: expected one of",
-        "generators[1].count: expected a positive integer",
+        "generators[1].count: expected an integer >= 1",
         "generators[2].params.t_cpa_s: expected [lo, hi] with lo <= hi",
         "runs.models: expected a non-empty array",
         'grid."planner.kk": expected a key of [planner]',
@@ -138,4 +138,17 @@ def test_a_bad_grid_value_is_named_once(tmp_path: Path) -> None:
         load_study(study)
     assert err.value.problems == [
         f'{study}: grid."planner.k": expected a positive number, got -1.0'
+    ]
+
+
+def test_run_ids_stay_those_of_earlier_versions() -> None:
+    """A batch folder written before the tomli-w writer still resumes: same TOML, same ids.
+
+    The ids below were computed with the hand-written writer this one replaced.
+    """
+    runs = load_study(STUDIES / "ci_conflicts.toml").runs
+    assert [r.run_id for r in runs[:3]] == [
+        "2d54c51466ed5666",
+        "146a96c3a5af385c",
+        "d3375ff1064760cc",
     ]
