@@ -26,7 +26,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from atm_dnf._version import __version__
 
 _PUBLIC = {
     "load_scenario": ("atm_dnf.scenario.loader", "load_scenario"),

@@ -65,9 +65,10 @@ def test_analysis_and_reading_a_run_folder_load_nothing_of_the_simulator(run_dir
 
 
 def test_import_atm_dnf_is_light() -> None:
-    """The public names are imported on first use: ``import atm_dnf`` loads no subpackage."""
+    """The public names are imported on first use: ``import atm_dnf`` loads no subpackage
+    (only the one-line version module)."""
     loaded = _loaded(_fresh_modules("import atm_dnf"), ("atm_dnf",))
-    assert loaded == ["atm_dnf"]
+    assert loaded == ["atm_dnf", "atm_dnf._version"]
 
 
 def test_public_api_names_the_functions_of_their_modules() -> None:

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from atm_dnf import __version__
+from atm_dnf._version import __version__
 from atm_dnf.run.simulation import RunResult
 from atm_dnf.run.summary import (
     arrival_tolerances,
