@@ -19,10 +19,12 @@ import pytest
 from atm_dnf.aircraft_profiles import load_profile
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.interop.bluesky_export import scenario_to_scn
+from atm_dnf.interop.bluesky_import import import_scn
 from atm_dnf.interop.frames import azimuth_rad, true_heading_deg
 from atm_dnf.paths import scenarios_dir
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import Scenario
+from tests.test_interop_import import HAND_WRITTEN
 
 PHYSICAL = [
     "headon_c172p",
@@ -42,9 +44,10 @@ pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("bluesky")]
 
 def run_bluesky(files: list[Path], workdir: Path, seconds: float = 0.0) -> list[dict[str, Any]]:
     """Load ``files`` in one headless BlueSky subprocess; its JSON reports."""
+    argv = [sys.executable, "-m", "atm_dnf.interop.bluesky_load", *map(str, files)]
+    argv += ["--workdir", str(workdir), "--seconds", str(seconds)]
     proc = subprocess.run(
-        [sys.executable, "-m", "atm_dnf.interop.bluesky_load", *map(str, files)]
-        + ["--workdir", str(workdir), "--seconds", str(seconds)],
+        argv,
         capture_output=True,
         text=True,
         timeout=600,
@@ -57,7 +60,12 @@ def run_bluesky(files: list[Path], workdir: Path, seconds: float = 0.0) -> list[
 
 @pytest.fixture(scope="module")
 def loaded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Scenario, dict[str, Any]]]:
-    """Every shipped physical-scale scenario, exported and loaded by BlueSky."""
+    """Every shipped physical-scale scenario exported, and the hand-written file imported.
+
+    One BlueSky subprocess loads all the ``.scn`` files (about 10 s); the
+    scenarios they should match are keyed by name (``"hand"``: the import of
+    the hand-written file of ``test_interop_import``).
+    """
     folder = tmp_path_factory.mktemp("bluesky_export")
     files = []
     scenarios = {}
@@ -67,8 +75,12 @@ def loaded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Scenario
         path.write_text(scenario_to_scn(scenario, name), encoding="utf-8")
         files.append(path)
         scenarios[name] = scenario
+    hand = folder / "hand.scn"
+    hand.write_text(HAND_WRITTEN, encoding="utf-8")
+    files.append(hand)
+    scenarios["hand"] = import_scn(hand).scenario
     reports = run_bluesky(files, folder / "bluesky_workdir")
-    return {name: (scenarios[name], rep) for name, rep in zip(PHYSICAL, reports, strict=True)}
+    return {name: (scenarios[name], rep) for name, rep in zip(scenarios, reports, strict=True)}
 
 
 def speed_of(agent: Any) -> float:
@@ -77,11 +89,11 @@ def speed_of(agent: Any) -> float:
     return load_profile(agent.aircraft).envelope.cruise_speed_mps
 
 
-@pytest.mark.parametrize("name", PHYSICAL)
+@pytest.mark.parametrize("name", [*PHYSICAL, "hand"])
 def test_bluesky_creates_the_same_aircraft(
     loaded: dict[str, tuple[Scenario, dict[str, Any]]], name: str
 ) -> None:
-    scenario, report = loaded[name]
+    scenario, report = loaded[name]  # "hand": BlueSky's reading of the file against the import
     assert not any("rror" in e for e in report["echo"]), report["echo"]
     assert report["simt_s"] == 0.0
     aircraft = {a["id"]: a for a in report["aircraft"]}
@@ -123,6 +135,6 @@ def test_the_heading_conversion_matters_at_airliner_scale(
     loaded: dict[str, tuple[Scenario, dict[str, Any]]],
 ) -> None:
     """Without the meridian convergence, the A320 60 km west of the origin would be 0.58 deg off."""
-    scenario, report = loaded["crossing_737_A320"]
+    _, report = loaded["crossing_737_A320"]
     a320 = next(a for a in report["aircraft"] if a["id"] == "A320")
     assert abs(a320["hdg_deg"] - 90.0) > 5 * HEADING_TOL_DEG

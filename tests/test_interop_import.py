@@ -34,7 +34,7 @@ HAND_WRITTEN = """\
 00:00:00.00>CRE KL101,B738,52.10,4.60,045,FL300,M0.78   # Mach with its prefix
 00:00:00.00>DEST KL101 GOALA
 00:00:00.00>CRE EZY22 A320 52.55 4.55 120 31000 \\
-    280
+    280  # kts CAS, on a continuation line
 00:00:00.00>ADDWPT EZY22 52.40,5.00
 00:00:00.00>ADDWPT EZY22 52.20 5.30 FL320
 00:00:00.00>CRE PH1 C172 N52.30 E004.90 270 4500 100
@@ -84,12 +84,16 @@ def heading_deg(scenario: Scenario, agent: AgentSpec) -> float:
     return true_heading_deg(frame, lat, lon, agent.attitude_rad[2])
 
 
-def test_hand_written_file_imports_with_the_files_numbers(tmp_path: Path, hand_file: Path, capsys) -> None:
+def test_hand_written_file_imports_with_the_files_numbers(
+    tmp_path: Path, hand_file: Path, capsys
+) -> None:
     out = tmp_path / "amsterdam.toml"
     assert main(["import", "bluesky", str(hand_file), "--out", str(out)]) == 0
     err = capsys.readouterr().err.splitlines()
     ignored = [line for line in err if "ignored view/run commands" in line]
     assert len(ignored) == 1 and ignored[0].endswith("PAN, ZOOM, ASAS, RESO, FF, HOLD")
+    notes = [line for line in err if "intermediate waypoint" in line]  # and the SPD target
+    assert len(notes) == 1 and "PH1: SPD 110 (an autopilot target)" in notes[0]
     assert main(["validate", str(out)]) == 0
     scenario = load_scenario(out)
     agents = {a.id: a for a in scenario.agents}
@@ -100,7 +104,7 @@ def test_hand_written_file_imports_with_the_files_numbers(tmp_path: Path, hand_f
                   52.60, 5.20, 30000 * FT_M),
         "EZY22": (52.55, 4.55, 31000 * FT_M, 120.0, cas_to_tas(280 * KT, 31000 * FT_M),
                   52.20, 5.30, 32000 * FT_M),
-        "PH1": (52.30, 4.90, 4500 * FT_M, 270.0, cas_to_tas(110 * KT, 4500 * FT_M),
+        "PH1": (52.30, 4.90, 4500 * FT_M, 270.0, cas_to_tas(100 * KT, 4500 * FT_M),
                 52.30, 4.60, 5500 * FT_M),
     }  # fmt: skip
     for callsign, (lat, lon, alt, hdg, tas, glat, glon, galt) in expected.items():
@@ -166,7 +170,11 @@ def test_unmappable_command_is_one_line_with_file_line_and_command(
     tmp_path: Path, capsys, line: str, line_no: int, shown: str, why: str
 ) -> None:
     good = "00:00:00.00>CRE KL1 B738 52.0 4.0 90 FL300 250\n00:00:00.00>DEST KL1 52.5 4.5\n"
-    text = line + "\n" + good if line_no == 1 else good.splitlines()[0] + "\n" + line + "\n" + good.splitlines()[1] + "\n"
+    text = (
+        line + "\n" + good
+        if line_no == 1
+        else good.splitlines()[0] + "\n" + line + "\n" + good.splitlines()[1] + "\n"
+    )
     path = tmp_path / "bad.scn"
     path.write_text(text, encoding="utf-8")
     out = tmp_path / "bad.toml"
@@ -182,7 +190,8 @@ def test_aircraft_without_a_goal_is_refused(tmp_path: Path, capsys) -> None:
     path.write_text("# none\n00:00:00.00>CRE KL1 B738 52.0 4.0 90 FL300 250\n", encoding="utf-8")
     assert main(["import", "bluesky", str(path), "--out", str(tmp_path / "x.toml")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"{path}: line 2: CRE KL1: expected a DEST or ADDWPT giving this aircraft's goal, got none"
+    why = "expected a DEST or ADDWPT giving this aircraft's goal, got none"
+    assert err == f"{path}: line 2: CRE KL1: {why}"
 
 
 def test_import_does_not_overwrite_a_file_atm_dnf_did_not_make(

@@ -31,8 +31,9 @@ def collision_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     scenario = dataclasses.replace(
         scenario,
         planner=dataclasses.replace(scenario.planner, resolver="none"),
-        simulation=dataclasses.replace(scenario.simulation, duration_s=4.0, physics_hz=200,
-                                       planner_hz=200),  # fmt: skip
+        simulation=dataclasses.replace(
+            scenario.simulation, duration_s=4.0, physics_hz=200, planner_hz=200
+        ),
     )
     out = tmp_path_factory.mktemp("runs") / "collision"
     assert execute_run(scenario, out, plots=False).exit_code == 0
@@ -110,7 +111,10 @@ def test_kml_needs_a_run_folder_and_spares_other_files(
 def test_scn_export_of_a_paper_scale_scenario_is_refused_in_one_line(
     collision_run: Path, tmp_path: Path, capsys
 ) -> None:
-    assert main(["export", str(collision_run), "--format", "scn", "--out", str(tmp_path / "x.scn")]) == 2
+    assert (
+        main(["export", str(collision_run), "--format", "scn", "--out", str(tmp_path / "x.scn")])
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "agents[0].aircraft: expected an aircraft profile" in err[0]
     assert not (tmp_path / "x.scn").exists()

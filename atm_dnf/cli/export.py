@@ -53,8 +53,10 @@ def execute(args: argparse.Namespace) -> int:
     else:
         if not is_run:
             raise InputError(
-                [f"{source}: expected a run folder for --format {args.format} (the file shows "
-                 "a flown run: atm-dnf run SCENARIO --out DIR first)"]  # fmt: skip
+                [
+                    f"{source}: expected a run folder for --format {args.format} (the file shows "
+                    "a flown run: atm-dnf run SCENARIO --out DIR first)"
+                ]
             )
         scenario, states = read_run(source)
         tracks = run_tracks(scenario, states)

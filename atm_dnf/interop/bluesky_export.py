@@ -67,13 +67,19 @@ def scenario_to_scn(scenario: Scenario, source: str) -> str:
             )
         if not _CALLSIGN.match(agent.id):
             raise InputError(
-                [f"{source}: agents[{i}].id: expected letters, digits, _ or - (a BlueSky "
-                 f"callsign), got {agent.id!r}"]  # fmt: skip
+                [
+                    f"{source}: agents[{i}].id: expected letters, digits, _ or - (a BlueSky "
+                    f"callsign), got {agent.id!r}"
+                ]
             )
     upper = [a.id.upper() for a in scenario.agents]
     if len(set(upper)) != len(upper):
-        raise InputError([f"{source}: agents: expected ids distinct in upper case (BlueSky "
-                          f"callsigns), got {', '.join(a.id for a in scenario.agents)}"])  # fmt: skip
+        raise InputError(
+            [
+                f"{source}: agents: expected ids distinct in upper case (BlueSky "
+                f"callsigns), got {', '.join(a.id for a in scenario.agents)}"
+            ]
+        )
     w = scenario.world
     frame = LocalFrame(w.origin_lat_deg, w.origin_lon_deg, w.origin_alt_m)
     t0 = format_time(0.0)

@@ -14,9 +14,12 @@ What maps to what (README, "Interoperability"):
   aircraft's callsign (its start). Intermediate waypoints are dropped (a note).
   Goal altitude: the waypoint's altitude, else the ``ALT`` selected at time
   zero, else the start altitude. Goal azimuth: the direction of the last leg.
-- At time zero, ``HDG`` and ``SPD`` replace the start heading and speed and
-  ``ALT`` sets the goal altitude; ``LNAV``, ``VNAV``, ``ORIG``, ``DIRECT``,
-  ``VS`` are recognised and ignored (the planner navigates).
+- At time zero, ``ALT`` sets the goal altitude (when the goal waypoint has
+  none). ``HDG`` and ``SPD`` are autopilot targets in BlueSky, not the state
+  it creates (its aircraft start with the CRE heading and speed, checked
+  against the real BlueSky): they are read, checked and reported as not
+  carried over (the planner chooses headings and speeds). ``LNAV``, ``VNAV``,
+  ``ORIG``, ``DIRECT``, ``VS`` are recognised and ignored.
 - View and run commands (:data:`IGNORED`) are ignored at any time and listed.
 - Anything else (an aircraft command after time zero, a command unknown here,
   a field that cannot be read, a type with no profile) is a problem: one line
@@ -134,7 +137,8 @@ class ImportResult:
     ignored : tuple of str
         Names of the recognised and ignored commands, in order of appearance.
     notes : tuple of str
-        Other things not carried over (dropped intermediate waypoints).
+        Other things not carried over (dropped intermediate waypoints, HDG and
+        SPD targets).
     """
 
     scenario: Scenario
@@ -152,6 +156,7 @@ class _Reader:
         self.aircraft: dict[str, _Aircraft] = {}
         self.named: dict[str, _Waypoint] = {}
         self.ignored: list[str] = []
+        self.notes: list[str] = []
         self.problems: list[str] = []
 
     def problem(self, cmd: ScnCommand, what: str) -> None:
@@ -206,10 +211,12 @@ class _Reader:
                 ac.selected_alt_m = parse_altitude_m(args[1])
             elif name in _HEADING:
                 _need(args, 2, "HDG acid,hdg")
-                ac.heading_deg = parse_heading_deg(args[1])
+                parse_heading_deg(args[1])
+                self.notes.append(f"{ac.callsign}: {name} {args[1]} (an autopilot target)")
             elif name in _SPEED:
                 _need(args, 2, "SPD acid,spd")
-                ac.speed = parse_speed(args[1])
+                parse_speed(args[1])
+                self.notes.append(f"{ac.callsign}: {name} {args[1]} (an autopilot target)")
 
     def _create(self, args: tuple[str, ...], cmd: ScnCommand) -> None:
         _need(args, 7, "CRE acid,type,lat,lon,hdg,alt,spd (all seven fields)")
@@ -239,7 +246,9 @@ class _Reader:
             raise ScnValueError("expected a callsign, got nothing")
         ac = self.aircraft.get(args[0].upper())
         if ac is None:
-            raise ScnValueError(f"expected the callsign of an aircraft created before, got {args[0]}")
+            raise ScnValueError(
+                f"expected the callsign of an aircraft created before, got {args[0]}"
+            )
         return ac
 
     def _position(
@@ -302,7 +311,9 @@ def import_scn(path: str | Path, overrides: Mapping[str, str] | None = None) -> 
     try:
         commands = read_commands(path)
     except OSError as err:
-        raise InputError([f"{path}: expected a readable BlueSky .scn file, got {err.strerror}"]) from None
+        raise InputError(
+            [f"{path}: expected a readable BlueSky .scn file, got {err.strerror}"]
+        ) from None
     except (ScnValueError, UnicodeDecodeError) as err:
         raise InputError([f"{path}: {err}"]) from None
     for cmd in commands:
@@ -317,7 +328,7 @@ def import_scn(path: str | Path, overrides: Mapping[str, str] | None = None) -> 
         reader.problems.append(f"{path}: expected at least one CRE command, got none")
     if reader.problems:
         raise InputError(reader.problems)
-    return _build(path, list(reader.aircraft.values()), tuple(reader.ignored))
+    return _build(path, list(reader.aircraft.values()), tuple(reader.ignored), reader.notes)
 
 
 def _goal_alt_m(ac: _Aircraft) -> float:
@@ -331,7 +342,9 @@ def _round_up(value: float, step: float) -> float:
     return math.ceil(value / step - 1e-9) * step
 
 
-def _build(path: Path, aircraft: list[_Aircraft], ignored: tuple[str, ...]) -> ImportResult:
+def _build(
+    path: Path, aircraft: list[_Aircraft], ignored: tuple[str, ...], read_notes: list[str]
+) -> ImportResult:
     lats = [v for ac in aircraft for v in (ac.lat_deg, ac.goal().lat_deg)]
     lons = [v for ac in aircraft for v in (ac.lon_deg, ac.goal().lon_deg)]
     alts = [v for ac in aircraft for v in (ac.alt_m, _goal_alt_m(ac))]
@@ -341,7 +354,7 @@ def _build(path: Path, aircraft: list[_Aircraft], ignored: tuple[str, ...]) -> I
         round((min(alts) + max(alts)) / 2.0, 1),
     )
     agents: list[AgentSpec] = []
-    notes: list[str] = []
+    notes = list(read_notes)
     farthest = 0.0
     longest_s = 0.0
     for ac in aircraft:
@@ -409,13 +422,14 @@ def _header(
     lines = [
         f"{scenario.name}: imported by atm-dnf from the BlueSky scenario {path.name}.",
         "",
-        f"Geodetic origin {w.origin_lat_deg:.6f}, {w.origin_lon_deg:.6f}, {w.origin_alt_m:.1f} m: "
+        f"Geodetic origin {w.origin_lat_deg:.6f}, {w.origin_lon_deg:.6f}, {w.origin_alt_m:.1f} m:",
         "the centre of the box around every start and goal (altitude: the middle of their range).",
-        f"World radius {w.radius_m:.0f} m: 1.5 x the farthest start or goal ({farthest_m:.0f} m from "
-        "the origin), rounded up to 1 km.",
+        f"World radius {w.radius_m:.0f} m: 1.5 x the farthest start or goal "
+        f"({farthest_m:.0f} m from the origin), rounded up to 1 km.",
         f"Duration {scenario.simulation.duration_s:.0f} s: twice the longest straight flight "
         f"({longest_s:.0f} s) plus 60 s, rounded up to 10 s.",
-        "Speeds are true airspeeds of the file's CAS or Mach at the start altitude (BlueSky's ISA);",
+        "Speeds are true airspeeds of the file's CAS or Mach at the start altitude",
+        "(BlueSky's ISA);",
         "headings are converted from true heading at each aircraft to the origin's NED frame.",
         "Aircraft: "
         + ", ".join(f"{ac.callsign} ({ac.actype} -> {ac.profile})" for ac in aircraft)

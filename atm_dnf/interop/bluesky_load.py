@@ -26,9 +26,7 @@ from pathlib import Path
 from typing import Any
 
 
-def load_in_bluesky(
-    files: list[Path], workdir: Path, seconds: float = 0.0
-) -> list[dict[str, Any]]:
+def load_in_bluesky(files: list[Path], workdir: Path, seconds: float = 0.0) -> list[dict[str, Any]]:
     """Open each file in turn in BlueSky (this process); one report per file (module docstring)."""
     import bluesky as bs
     from bluesky.stack import simstack

@@ -45,14 +45,18 @@ def cas_to_tas(cas_mps: float, h_m: float) -> float:
     """Calibrated -> true airspeed [m/s] at ``h_m`` [m] (BlueSky's ``vcas2tas``)."""
     p, rho, _ = isa(h_m)
     qdyn = _P0 * ((1.0 + _RHO0 * cas_mps * cas_mps / (7.0 * _P0)) ** 3.5 - 1.0)
-    return math.copysign(math.sqrt(7.0 * p / rho * ((1.0 + qdyn / p) ** (2.0 / 7.0) - 1.0)), cas_mps)
+    return math.copysign(
+        math.sqrt(7.0 * p / rho * ((1.0 + qdyn / p) ** (2.0 / 7.0) - 1.0)), cas_mps
+    )
 
 
 def tas_to_cas(tas_mps: float, h_m: float) -> float:
     """True -> calibrated airspeed [m/s] at ``h_m`` [m] (BlueSky's ``vtas2cas``)."""
     p, rho, _ = isa(h_m)
     qdyn = p * ((1.0 + rho * tas_mps * tas_mps / (7.0 * p)) ** 3.5 - 1.0)
-    return math.copysign(math.sqrt(7.0 * _P0 / _RHO0 * ((qdyn / _P0 + 1.0) ** (2.0 / 7.0) - 1.0)), tas_mps)
+    return math.copysign(
+        math.sqrt(7.0 * _P0 / _RHO0 * ((qdyn / _P0 + 1.0) ** (2.0 / 7.0) - 1.0)), tas_mps
+    )
 
 
 def mach_to_tas(mach: float, h_m: float) -> float:

@@ -39,7 +39,12 @@ def _interval(t_start: float, t_end: float) -> str:
 def _samples(track: Track) -> list[float]:
     out: list[float] = []
     for t, lat, lon, alt in zip(track.t_s, track.lat_deg, track.lon_deg, track.alt_m, strict=True):
-        out += [round(float(t), 3), round(float(lon), 8), round(float(lat), 8), round(float(alt), 3)]
+        out += [
+            round(float(t), 3),
+            round(float(lon), 8),
+            round(float(lat), 8),
+            round(float(alt), 3),
+        ]
     return out
 
 

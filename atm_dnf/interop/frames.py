@@ -27,7 +27,9 @@ def ned_rotation(lat_deg: float, lon_deg: float) -> FloatArray:
     return np.array([[-sl * co, -sl * so, cl], [-so, co, 0.0], [-cl * co, -cl * so, -sl]])
 
 
-def true_heading_deg(frame: LocalFrame, lat_deg: float, lon_deg: float, azimuth_rad: float) -> float:
+def true_heading_deg(
+    frame: LocalFrame, lat_deg: float, lon_deg: float, azimuth_rad: float
+) -> float:
     """True heading [deg, 0-360) at a point of a direction of the frame's ``azimuth_rad``."""
     plane = ned_rotation(frame.lat0_deg, frame.lon0_deg)
     local = ned_rotation(lat_deg, lon_deg)

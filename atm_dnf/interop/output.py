@@ -34,11 +34,15 @@ def write_text_safely(path: Path, text: str, marker: str, what: str) -> Path:
         try:
             head = path.read_text(encoding="utf-8", errors="replace")[:2000]
         except OSError as err:
-            raise InputError([f"{path}: {what}: expected a writable file, got {err.strerror}"]) from None
+            raise InputError(
+                [f"{path}: {what}: expected a writable file, got {err.strerror}"]
+            ) from None
         if marker not in head:
             raise InputError(
-                [f"{path}: {what}: expected a new file or one atm-dnf wrote, got an existing "
-                 "file that atm-dnf did not make (not overwritten)"]  # fmt: skip
+                [
+                    f"{path}: {what}: expected a new file or one atm-dnf wrote, got an existing "
+                    "file that atm-dnf did not make (not overwritten)"
+                ]
             )
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.name}.tmp{os.getpid()}")

@@ -142,9 +142,9 @@ def run_tracks(scenario: Scenario, states: pd.DataFrame) -> RunTracks:
         lat, lon, alt = frame.ned_to_geodetic(position[rows, i])
         tracks.append(Track(agent, times[rows], lat, lon, alt))
     goals = []
-    for agent in scenario.agents:
-        lat, lon, alt = (float(v) for v in frame.ned_to_geodetic(agent.goal_m))
-        goals.append(Goal(agent.id, lat, lon, alt))
+    for spec in scenario.agents:
+        glat, glon, galt = (float(v) for v in frame.ned_to_geodetic(spec.goal_m))
+        goals.append(Goal(spec.id, glat, glon, galt))
     return RunTracks(
         name=scenario.name,
         world=w,
@@ -169,7 +169,9 @@ def _losses(
         clearance = float(radius[a] + radius[b])
         inside = (dist[:, p] < clearance) & active[:, a] & active[:, b]
         edges = np.diff(np.concatenate([[0], inside.astype(np.int8), [0]]))
-        for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+        for start, stop in zip(
+            np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True
+        ):
             out.append(
                 LossOfSeparation(
                     ids[a],

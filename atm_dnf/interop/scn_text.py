@@ -1,8 +1,10 @@
 """The text of a BlueSky ``.scn`` file: timed command lines and BlueSky's value syntax.
 
-As BlueSky 1.1.1 reads it (``bluesky.stack.simstack.readscn``): one command
-per line, ``HH:MM:SS.hh>COMMAND arg, arg ...``; ``#`` starts a comment (whole
-line or the rest of a line); a line ending in ``\\`` continues on the next;
+As BlueSky 1.1.1 reads it (``bluesky.stack.simstack.readscn``), in the same
+order: a stripped line shorter than 10 characters or starting with ``#`` is
+skipped (a short continuation line too); a line ending in ``\\`` continues on
+the next; then ``#`` starts a comment; one command per line,
+``HH:MM:SS.hh>COMMAND arg, arg ...``;
 arguments are separated by commas and/or blanks. Values follow
 ``bluesky.tools.misc``: an altitude is ``FLnnn`` (hundreds of feet) or feet;
 a speed is a Mach number when it lies in (0.1, 1) or carries an ``M``
@@ -21,8 +23,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from atm_dnf.interop.bluesky_units import FL_M, kt_to_mps
 from atm_dnf.geodesy import FT_M
+from atm_dnf.interop.bluesky_units import FL_M, kt_to_mps
 
 
 class ScnValueError(ValueError):
@@ -54,6 +56,7 @@ class ScnCommand:
     text: str
 
 
+_MIN_LINE = 10  # BlueSky skips stripped lines shorter than this (even continuation lines)
 _TIME = re.compile(r"^\s*(\d+):(\d+):(\d+(?:\.\d*)?)\s*$")
 _SPLIT = re.compile(r"[\s,]+")
 
@@ -73,8 +76,8 @@ def read_commands(path: Path) -> list[ScnCommand]:
     pending = ""
     start = 0
     for number, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
+        line = raw.strip()
+        if len(line) < _MIN_LINE or line[0] == "#":  # as BlueSky: short lines are skipped
             continue
         if not pending:
             start = number
@@ -83,9 +86,9 @@ def read_commands(path: Path) -> list[ScnCommand]:
             pending = line[:-1].strip() + " "
             continue
         pending = ""
-        commands.append(parse_line(line, start))
+        commands.append(parse_line(line.split("#", 1)[0].strip(), start))
     if pending:
-        commands.append(parse_line(pending.strip(), start))
+        commands.append(parse_line(pending.split("#", 1)[0].strip(), start))
     return commands
 
 
@@ -135,7 +138,9 @@ def parse_heading_deg(text: str) -> float:
     """Degrees true (an optional trailing ``T``); magnetic headings are refused."""
     upper = text.upper()
     if upper.endswith("M"):
-        raise ScnValueError(f"expected a true heading in degrees (magnetic is not supported), got {text!r}")
+        raise ScnValueError(
+            f"expected a true heading in degrees (magnetic is not supported), got {text!r}"
+        )
     try:
         return float(upper.removesuffix("T")) % 360.0
     except ValueError:
