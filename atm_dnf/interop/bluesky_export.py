@@ -22,7 +22,6 @@ inventing a scale would be a claim the scenario does not make.
 
 from __future__ import annotations
 
-import math
 import re
 
 from atm_dnf.aircraft_profiles import load_profile
@@ -57,14 +56,6 @@ def scenario_to_scn(scenario: Scenario, source: str) -> str:
         take as a callsign.
     """
     for i, agent in enumerate(scenario.agents):
-        if agent.aircraft is None:
-            raise InputError(
-                [
-                    f"{source}: agents[{i}].aircraft: expected an aircraft profile for a BlueSky "
-                    "export (a paper-scale kinematic scenario has no physical meaning in "
-                    "BlueSky), got none"
-                ]
-            )
         if not _CALLSIGN.match(agent.id):
             raise InputError(
                 [
@@ -91,9 +82,16 @@ def scenario_to_scn(scenario: Scenario, source: str) -> str:
         "# DEST at the goal, then ALT at the goal altitude. Not carried: bank, flight-path angle,",
         "# goal heading, planner and surveillance settings.",
     ]
-    for agent in scenario.agents:
+    for i, agent in enumerate(scenario.agents):
+        if agent.aircraft is None:
+            raise InputError(
+                [
+                    f"{source}: agents[{i}].aircraft: expected an aircraft profile for a BlueSky "
+                    "export (a paper-scale kinematic scenario has no physical meaning in "
+                    "BlueSky), got none"
+                ]
+            )
         callsign = agent.id.upper()
-        assert agent.aircraft is not None
         lat, lon, alt = (float(v) for v in frame.ned_to_geodetic(agent.position_m))
         heading = round(true_heading_deg(frame, lat, lon, agent.attitude_rad[2]), 4) % 360.0
         speed = agent.speed_mps
@@ -108,6 +106,4 @@ def scenario_to_scn(scenario: Scenario, source: str) -> str:
             f"{t0}>DEST {callsign} {glat:.8f} {glon:.8f}",
             f"{t0}>ALT {callsign} {galt / FT_M:.2f}",
         ]
-        if not math.isfinite(cas_kt):  # pragma: no cover - validated scenarios have finite speeds
-            raise InputError([f"{source}: agents: expected finite speeds, got {speed!r}"])
     return "\n".join(lines) + "\n"

@@ -77,7 +77,7 @@ IGNORED = frozenset(
         "SWRAD", "SYMBOL", "LABEL", "FILTERALT", "SEED", "DATE", "ECHO", "PLUGIN", "PLUGINS",
         "SCEN", "SCENARIO", "SAVEIC", "COLOR", "COLOUR", "BOX", "CIRCLE", "POLY", "POLYALT",
         "POLYGON", "POLYLINE", "LINE", "AREA", "IMPL", "IMPLEMENTATION", "NOISE", "CRELOG",
-        "SHOWWPT", "SHOWAPT", "MAP", "ATC", "QUIT", "STOP", "RESET", "METRIC", "PCALL",
+        "SHOWWPT", "SHOWAPT", "MAP", "ATC", "QUIT", "STOP", "METRIC",
     }
 )  # fmt: skip
 """View, run and resolution-setting commands: recognised and ignored at any time."""
@@ -118,8 +118,9 @@ class _Aircraft:
         return self.route[-1]
 
     def tas_mps(self) -> float:
-        kind, value = self.speed
-        if kind == "mach" or 0.1 < value < CASMACH_THRESHOLD_MPS:
+        """True airspeed [m/s] as BlueSky's ``vcasormach``: a value in (0.1, 2) is a Mach number."""
+        _, value = self.speed
+        if 0.1 < value < CASMACH_THRESHOLD_MPS:
             return mach_to_tas(value, self.alt_m)
         return cas_to_tas(value, self.alt_m)
 

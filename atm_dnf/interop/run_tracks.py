@@ -135,7 +135,7 @@ def run_tracks(scenario: Scenario, states: pd.DataFrame) -> RunTracks:
         pd.MultiIndex.from_product([times, ids], names=["t_s", "agent"])
     )
     position = ordered[["x_m", "y_m", "z_m"]].to_numpy(dtype=float).reshape(t_count, n, 3)
-    active = ordered["active"].fillna(False).to_numpy(dtype=bool).reshape(t_count, n)
+    active = ordered["active"].eq(True).to_numpy(dtype=bool).reshape(t_count, n)
     tracks = []
     for i, agent in enumerate(ids):
         rows = active[:, i] & np.all(np.isfinite(position[:, i]), axis=1)
