@@ -59,7 +59,15 @@ def run_bluesky(files: list[Path], workdir: Path, seconds: float = 0.0) -> list[
 
 
 @pytest.fixture(scope="module")
-def loaded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Scenario, dict[str, Any]]]:
+def bluesky_workdir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """BlueSky's working folder, shared so its navigation cache is built once."""
+    return tmp_path_factory.mktemp("bluesky_workdir")
+
+
+@pytest.fixture(scope="module")
+def loaded(
+    tmp_path_factory: pytest.TempPathFactory, bluesky_workdir: Path
+) -> dict[str, tuple[Scenario, dict[str, Any]]]:
     """Every shipped physical-scale scenario exported, and the hand-written file imported.
 
     One BlueSky subprocess loads all the ``.scn`` files (about 10 s); the
@@ -79,7 +87,7 @@ def loaded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Scenario
     hand.write_text(HAND_WRITTEN, encoding="utf-8")
     files.append(hand)
     scenarios["hand"] = import_scn(hand).scenario
-    reports = run_bluesky(files, folder / "bluesky_workdir")
+    reports = run_bluesky(files, bluesky_workdir)
     return {name: (scenarios[name], rep) for name, rep in zip(scenarios, reports, strict=True)}
 
 
@@ -138,3 +146,28 @@ def test_the_heading_conversion_matters_at_airliner_scale(
     _, report = loaded["crossing_737_A320"]
     a320 = next(a for a in report["aircraft"] if a["id"] == "A320")
     assert abs(a320["hdg_deg"] - 90.0) > 5 * HEADING_TOL_DEG
+
+
+FLIGHT_S = 120.0  # [s] BlueSky flies the exported head-on airliners this long
+ALT_HOLD_TOL_M = 5.0  # [m] level at the goal altitude (DEST alone would plan a descent to 0 ft)
+
+
+def test_bluesky_flies_the_exported_encounter_towards_the_goals(
+    tmp_path: Path, bluesky_workdir: Path
+) -> None:
+    scenario = load_scenario(scenarios_dir() / "headon_737.toml")
+    path = tmp_path / "headon_737.scn"
+    path.write_text(scenario_to_scn(scenario, "headon_737"), encoding="utf-8")
+    (report,) = run_bluesky([path], bluesky_workdir, seconds=FLIGHT_S)
+    assert report["simt_s"] >= FLIGHT_S
+    w = scenario.world
+    frame = LocalFrame(w.origin_lat_deg, w.origin_lon_deg, w.origin_alt_m)
+    aircraft = {a["id"]: a for a in report["aircraft"]}
+    for agent in scenario.agents:
+        ac = aircraft[agent.id.upper()]
+        now = frame.geodetic_to_ned(ac["lat_deg"], ac["lon_deg"], ac["alt_m"])
+        start_to_goal = np.linalg.norm(np.subtract(agent.goal_m, agent.position_m)[:2])
+        now_to_goal = np.linalg.norm((np.array(agent.goal_m) - now)[:2])
+        # closed in on the goal by at least 95 % of the straight-line distance flown
+        assert start_to_goal - now_to_goal > 0.95 * speed_of(agent) * FLIGHT_S
+        assert abs(ac["alt_m"] - (w.origin_alt_m - agent.goal_m[2])) < ALT_HOLD_TOL_M
