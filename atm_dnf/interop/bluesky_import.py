@@ -200,7 +200,7 @@ class _Reader:
         else:
             ac = self._target(args)
             if name in ("DEST", "ADDWPT"):
-                point, rest = self._position(args[1:], cmd, name)
+                point, rest = self._position(args[1:], name)
                 if name == "DEST":
                     ac.dest = point
                 else:
@@ -252,9 +252,8 @@ class _Reader:
             )
         return ac
 
-    def _position(
-        self, args: tuple[str, ...], cmd: ScnCommand, name: str
-    ) -> tuple[_Waypoint, tuple[str, ...]]:
+    def _position(self, args: tuple[str, ...], name: str) -> tuple[_Waypoint, tuple[str, ...]]:
+        """A lat,lon pair, a DEFWPT name or a callsign; and the arguments after it."""
         if not args:
             raise ScnValueError(f"expected {name} acid,lat,lon or a named position, got none")
         if looks_like_lat(args[0]):
