@@ -109,7 +109,7 @@ def read_run(path: str | Path) -> tuple[Scenario, pd.DataFrame]:
     InputError
         One line if the folder lacks ``scenario.toml`` or ``states.csv``.
     """
-    from atm_dnf.run.folder import read_run_folder
+    from atm_dnf.run.reader import read_run_folder
     from atm_dnf.scenario.loader import load_scenario
 
     folder = Path(path)
