@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from atm_dnf.aircraft_profiles import load_profile
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.interop.bluesky_export import scenario_to_scn
 from atm_dnf.interop.bluesky_import import import_scn
 from atm_dnf.interop.frames import azimuth_rad, true_heading_deg
 from atm_dnf.paths import scenarios_dir
+from atm_dnf.profiles import load_profile
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import Scenario
 from tests.test_interop_import import HAND_WRITTEN

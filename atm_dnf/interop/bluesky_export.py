@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import re
 
-from atm_dnf.aircraft_profiles import load_profile
 from atm_dnf.errors import InputError
 from atm_dnf.geodesy import FT_M, LocalFrame
 from atm_dnf.interop.aircraft_types import type_for_profile
 from atm_dnf.interop.bluesky_units import mps_to_kt, tas_to_cas
 from atm_dnf.interop.frames import true_heading_deg
 from atm_dnf.interop.scn_text import format_time
+from atm_dnf.profiles import load_profile
 from atm_dnf.scenario.model import Scenario
 
 MARKER = "# Written by atm-dnf export"
