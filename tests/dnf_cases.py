@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from atm_dnf.planners.dnf.control import ControlGains
+from atm_dnf.planners.dnf.potential import PotentialParams
+from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import forward_unit_vector
 
 
@@ -35,3 +38,13 @@ def random_configurations(
         r_nbr=rng.uniform(0.02, 0.08, (m, k)),
         valid=rng.random((m, k)) > 0.2,
     )
+
+
+def potential_params(**overrides: object) -> PotentialParams:
+    """The scenario defaults of the potential (1-unit world), with ``overrides``."""
+    return replace(PotentialParams.from_planner_params(PlannerParams(), 1.0), **overrides)  # type: ignore[arg-type]
+
+
+def default_gains(**overrides: object) -> ControlGains:
+    """The scenario defaults of the control gains, with ``overrides``."""
+    return replace(ControlGains.from_planner_params(PlannerParams()), **overrides)  # type: ignore[arg-type]

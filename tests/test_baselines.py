@@ -18,9 +18,11 @@ from atm_dnf.planners.baselines import (
     mvp_resolution,
 )
 from atm_dnf.planners.observation import Observation, build_observations
+from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import FleetState
 from atm_dnf.surveillance.tracks import TrackTable
 
+MVP_DEFAULTS = MVPSettings.from_params(PlannerParams())
 BATCH_TOL = 1e-12  # [-] batch vs alone, permutation (relative to the command scale)
 MVP_TOL = 1e-12  # [m/s] hand-computed MVP resolution
 
@@ -59,8 +61,10 @@ def _planners(world_radius_m: float = 1.0) -> list[StraightToGoal | ModifiedVolt
     settings = BaselineSettings(world_radius_m, "paper", (2.0, 2.0, 2.0), 0.5, 4.0)
     return [
         StraightToGoal(settings),
-        ModifiedVoltagePotential(settings, MVPSettings()),
-        ModifiedVoltagePotential(settings, MVPSettings(vertical=True, lookahead_s=3.0)),
+        ModifiedVoltagePotential(settings, MVP_DEFAULTS),
+        ModifiedVoltagePotential(
+            settings, dataclasses.replace(MVP_DEFAULTS, vertical=True, lookahead_s=3.0)
+        ),
     ]
 
 
@@ -152,11 +156,11 @@ def test_mvp_resolution_matches_hand_computation() -> None:
         radius_m=np.array([2.5]),
         goal_m=np.array([[100.0, 0.0, 0.0]]),
         goal_attitude_rad=np.zeros((1, 2)),
-        nbr_position_m=np.array([[[10.0, 3.0, 0.0]]]),
-        nbr_orientation_rad=np.array([[[0.0, 0.0, math.pi]]]),
-        nbr_speed_mps=np.array([[1.0]]),
-        nbr_radius_m=np.array([[2.5]]),
-        nbr_valid=np.array([[True]]),
+        nbr_indptr=np.array([0, 1]),
+        nbr_track=np.array([1]),
+        nbr_position_m=np.array([[10.0, 3.0, 0.0]]),
+        nbr_velocity_mps=np.array([[math.cos(math.pi), math.sin(math.pi), 0.0]]),
+        nbr_radius_m=np.array([2.5]),
         min_speed_mps=np.array([np.nan]),
         max_speed_mps=np.array([np.nan]),
     )
@@ -167,13 +171,15 @@ def test_mvp_resolution_matches_hand_computation() -> None:
     push = (r_res / erratum - 3.0) / (5.0 * 3.0)
     expected = np.array([0.0, -push * 3.0, 0.0])  # own moves west, away from the intruder
     v_own = np.array([[1.0, 0.0, 0.0]])
-    got = mvp_resolution(obs, v_own, MVPSettings())[0]
+    got = mvp_resolution(obs, v_own, MVP_DEFAULTS)[0]
     assert np.max(np.abs(got - expected)) <= MVP_TOL
     # beyond the look-ahead there is no conflict, hence no resolution
-    assert np.all(mvp_resolution(obs, v_own, MVPSettings(lookahead_s=1.0)) == 0.0)
+    assert np.all(
+        mvp_resolution(obs, v_own, dataclasses.replace(MVP_DEFAULTS, lookahead_s=1.0)) == 0.0
+    )
     # intruder 20 m above with the default half-height 5 m: no conflict
-    high = dataclasses.replace(obs, nbr_position_m=np.array([[[10.0, 3.0, -20.0]]]))
-    assert np.all(mvp_resolution(high, v_own, MVPSettings()) == 0.0)
+    high = dataclasses.replace(obs, nbr_position_m=np.array([[10.0, 3.0, -20.0]]))
+    assert np.all(mvp_resolution(high, v_own, MVP_DEFAULTS) == 0.0)
 
 
 def test_mvp_head_on_both_turn_the_same_way() -> None:

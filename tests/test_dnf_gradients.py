@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from atm_dnf.planners.dnf.potential import PotentialParams, evaluate_potential
-from tests.dnf_cases import Configuration, random_configurations
+from tests.dnf_cases import Configuration, potential_params, random_configurations
 
 N_CONFIGURATIONS = 1200
 N_NEIGHBOURS = 4
@@ -35,17 +35,19 @@ def _phi(c: Configuration, params: PotentialParams, q=None, q_nbr=None) -> np.nd
 
 
 CASES = [
-    pytest.param(PotentialParams(collision_form="product"), id="product"),
+    pytest.param(potential_params(collision_form="product"), id="product"),
     pytest.param(
-        PotentialParams(collision_form="product", sensing_radius=0.5, X=0.3), id="product-sensing"
+        potential_params(collision_form="product", sensing_radius=0.5, X=0.3), id="product-sensing"
     ),
-    pytest.param(PotentialParams(collision_form="relations"), id="relations"),
+    pytest.param(potential_params(collision_form="relations"), id="relations"),
     pytest.param(
-        PotentialParams(collision_form="relations", sensing_radius=0.5, X=0.3),
+        potential_params(collision_form="relations", sensing_radius=0.5, X=0.3),
         id="relations-sensing",
     ),
     pytest.param(
-        PotentialParams(collision_form="product", f_form="quintic", workspace_form="smooth", k=4.0),
+        potential_params(
+            collision_form="product", f_form="quintic", workspace_form="smooth", k=4.0
+        ),
         id="product-quintic-smooth-k4",
     ),
 ]
@@ -89,7 +91,7 @@ def test_invalid_neighbours_have_no_gradient() -> None:
             c.q_nbr,
             c.r_nbr,
             c.valid,
-            PotentialParams(collision_form=form),
+            potential_params(collision_form=form),
         )
         assert np.all(value.grad_nbr[~c.valid] == 0.0)
 
@@ -107,7 +109,7 @@ def test_relations_form_is_finite_for_many_neighbours() -> None:
             c.q_nbr,
             c.r_nbr,
             np.ones_like(c.valid),
-            PotentialParams(collision_form=form),
+            potential_params(collision_form=form),
         )
         assert np.all(np.isfinite(value.phi))
         assert np.all(np.isfinite(value.grad_own))

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from atm_dnf.planners.dnf.collision import product_form, relations_form, sensing_transform
-from atm_dnf.planners.dnf.potential import PotentialParams, evaluate_potential, f_term
+from atm_dnf.planners.dnf.potential import evaluate_potential, f_term
 from atm_dnf.state import forward_unit_vector
-from tests.dnf_cases import random_configurations
+from tests.dnf_cases import potential_params, random_configurations
 
 FORMS = ["product", "relations"]
 EXACT = 1e-12  # tolerance for values that are 0 or 1 by construction
@@ -23,7 +23,7 @@ def _inside(c) -> np.ndarray:
 def test_phi_is_in_unit_interval_inside_the_workspace(form: str, sensing: float | None) -> None:
     rng = np.random.default_rng(11)
     c = random_configurations(rng, 5000, 4, spread=0.6)
-    params = PotentialParams(collision_form=form, sensing_radius=sensing)
+    params = potential_params(collision_form=form, sensing_radius=sensing)
     value = evaluate_potential(c.q, c.r, c.q_goal, c.goal_dir, c.q_nbr, c.r_nbr, c.valid, params)
     inside = _inside(c)
     assert inside.sum() > 4000
@@ -46,7 +46,7 @@ def test_phi_is_one_on_contact(form: str) -> None:
             q_nbr,
             np.array([[0.05]]),
             np.array([[True]]),
-            PotentialParams(collision_form=form),
+            potential_params(collision_form=form),
         )
         assert value.contact[0]
         assert value.phi[0] == pytest.approx(1.0, abs=EXACT)
@@ -70,7 +70,7 @@ def test_phi_is_one_on_the_boundary(form: str, workspace_form: str) -> None:
         np.full((100, 1, 3), 0.0) - 0.2,
         np.full((100, 1), 0.05),
         np.ones((100, 1), dtype=bool),
-        PotentialParams(collision_form=form, workspace_form=workspace_form),
+        potential_params(collision_form=form, workspace_form=workspace_form),
     )
     assert np.allclose(value.phi, 1.0, atol=1e-9)
 
@@ -86,7 +86,7 @@ def test_phi_is_held_at_one_beyond_the_boundary_with_an_inward_descent() -> None
         np.array([[[0.9, 0.0, 0.0]]]),
         np.array([[0.05]]),
         np.array([[True]]),
-        PotentialParams(),
+        potential_params(),
     )
     assert value.outside[0]
     assert value.phi[0] == pytest.approx(1.0, abs=EXACT)
@@ -108,7 +108,7 @@ def test_phi_is_zero_at_the_goal(form: str) -> None:
         q_nbr,
         c.r_nbr,
         np.ones((500, 3), dtype=bool),
-        PotentialParams(collision_form=form),
+        potential_params(collision_form=form),
     )
     far = ~value.outside
     assert np.all(value.phi[far] == 0.0)

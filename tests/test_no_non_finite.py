@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from atm_dnf.planners.dnf.oracle import OracleDNFPlanner
 from atm_dnf.planners.dnf.planner import DNFPlanner
 from atm_dnf.planners.dnf.potential import evaluate_potential
 from atm_dnf.planners.observation import build_observations
@@ -53,7 +54,7 @@ def test_heading_perpendicular_to_the_gradient_gives_a_bounded_speed() -> None:
     pos = [[-0.5, 0.0, 0.0], [0.2, 0.05, 0.0]]
     goal = [[0.5, 0.0, 0.0], [-0.5, 0.3, 0.0]]
     planner, obs, _ = _plan(pos, np.zeros((2, 3)), [0.0, 1.0], goal, np.zeros((2, 2)))
-    x = planner.normalise(obs)
+    x = OracleDNFPlanner(planner).normalise(obs)
     gd = forward_unit_vector(x.goal_angles[:, 0], x.goal_angles[:, 1])
     grad = evaluate_potential(
         x.q, x.r, x.q_goal, gd, x.q_nbr, x.r_nbr, x.valid, planner.potential

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atm_dnf.planners.dnf.control import ControlGains, NormalisedInputs, dnf_commands
+from atm_dnf.planners.dnf.control import NormalisedInputs, dnf_commands
 from atm_dnf.planners.dnf.potential import (
     PotentialParams,
     evaluate_potential,
@@ -20,6 +20,7 @@ from atm_dnf.planners.dnf.potential import (
     potential_terms,
 )
 from atm_dnf.state import forward_unit_vector, wrap_angle
+from tests.dnf_cases import default_gains, potential_params
 
 # |planner rate - independent rate| / max(|independent rate|, 1), per agent. The
 # planner's difference (largest displacement 1e-6 radii) has a truncation error of
@@ -35,16 +36,16 @@ REFERENCE_SPREAD = 1e-6
 MIN_COMPARED = 250  # of 300 agents
 
 CASES = [
-    pytest.param(PotentialParams(), False, id="product"),
-    pytest.param(PotentialParams(sensing_radius=0.5, X=0.3), False, id="product-sensing"),
-    pytest.param(PotentialParams(collision_form="relations"), False, id="relations"),
+    pytest.param(potential_params(), False, id="product"),
+    pytest.param(potential_params(sensing_radius=0.5, X=0.3), False, id="product-sensing"),
+    pytest.param(potential_params(collision_form="relations"), False, id="relations"),
     pytest.param(
-        PotentialParams(collision_form="relations", sensing_radius=0.5, X=0.3),
+        potential_params(collision_form="relations", sensing_radius=0.5, X=0.3),
         True,
         id="relations-sensing-flyable",
     ),
     pytest.param(
-        PotentialParams(f_form="quintic", workspace_form="smooth", k=4.0),
+        potential_params(f_form="quintic", workspace_form="smooth", k=4.0),
         True,
         id="product-quintic-smooth-k4-flyable",
     ),
@@ -98,7 +99,7 @@ def test_reference_rate_matches_an_independent_finite_difference(
 ) -> None:
     rng = np.random.default_rng(404)
     x = _inputs(rng, 300, 4)
-    gains = ControlGains()
+    gains = default_gains()
     bounds = (np.full(300, 0.2), np.full(300, 0.9)) if forward_only else None
     out = dnf_commands(x, params, gains, forward_only=forward_only, speed_bounds=bounds)
     u = out.u if bounds is None else np.clip(out.u, *bounds)
@@ -142,7 +143,7 @@ def test_reference_rate_matches_an_independent_finite_difference(
 def test_displaced_pair_equals_two_separate_evaluations(form: str, sensing: float | None) -> None:
     rng = np.random.default_rng(12)
     x = _inputs(rng, 40, 5)
-    params = PotentialParams(collision_form=form, sensing_radius=sensing, X=0.3)
+    params = potential_params(collision_form=form, sensing_radius=sensing, X=0.3)
     goal_dir = forward_unit_vector(x.goal_angles[:, 0], x.goal_angles[:, 1])
     ctx = potential_context(x.r, x.q_goal, goal_dir, x.r_nbr, x.valid, params)
     dq = rng.normal(scale=1e-3, size=(2, 40, 3))

@@ -20,11 +20,11 @@ FIELDS = [
     "radius_m",
     "goal_m",
     "goal_attitude_rad",
+    "nbr_indptr",
+    "nbr_track",
     "nbr_position_m",
-    "nbr_orientation_rad",
-    "nbr_speed_mps",
+    "nbr_velocity_mps",
     "nbr_radius_m",
-    "nbr_valid",
     "min_speed_mps",
     "max_speed_mps",
 ]
@@ -54,13 +54,19 @@ def _reference_observations(
     tracks: TrackTable,
     envelope: Envelope | None,
 ) -> Observation:
-    """build_observations as first written: fancy indexing of the track table."""
+    """The neighbour lists written out plainly: agent by agent, column by column."""
     n = own.n_agents
-    others = np.broadcast_to(np.arange(n), (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1)
-    if tracks.n_tracks > n:
-        extra = np.broadcast_to(np.arange(n, tracks.n_tracks), (n, tracks.n_tracks - n))
-        others = np.concatenate([others, extra], axis=1)
-    rows = np.arange(n)[:, None]
+    velocity = tracks.speed_mps[:, :, None] * forward_unit_vector(
+        tracks.orientation_rad[:, :, 1], tracks.orientation_rad[:, :, 2]
+    )
+    indptr, track = [0], []
+    for i in range(n):
+        for j in range(tracks.n_tracks):
+            if own.active[i] and j != i and tracks.valid[i, j]:
+                track.append(j)
+        indptr.append(len(track))
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    cols = np.array(track, dtype=np.int64)
     return Observation(
         own.position_m,
         own.orientation_rad,
@@ -68,11 +74,11 @@ def _reference_observations(
         np.asarray(radius, dtype=float),
         np.asarray(goal, dtype=float),
         np.asarray(goal_att, dtype=float),
-        tracks.position_m[rows, others],
-        tracks.orientation_rad[rows, others],
-        tracks.speed_mps[rows, others],
-        tracks.radius_m[rows, others],
-        tracks.valid[rows, others] & own.active[:, None],
+        np.array(indptr, dtype=np.int64),
+        cols,
+        tracks.position_m[rows, cols],
+        velocity[rows, cols],
+        tracks.radius_m[rows, cols],
         np.full(n, np.nan) if envelope is None else envelope.min_speed_mps,
         np.full(n, np.nan) if envelope is None else envelope.max_speed_mps,
     )
@@ -82,7 +88,7 @@ def _assert_same(a: Observation, b: Observation) -> None:
     for name in FIELDS:
         x, y = getattr(a, name), getattr(b, name)
         assert x.shape == y.shape and x.dtype == y.dtype, name
-        assert np.array_equal(x, y, equal_nan=x.dtype != bool), name
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 9])

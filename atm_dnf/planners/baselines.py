@@ -210,6 +210,11 @@ class StraightToGoal:
 
     settings: BaselineSettings
 
+    @property
+    def neighbour_radius_m(self) -> float | None:
+        """0: ignores traffic, so no track matters."""
+        return 0.0
+
     def plan(self, obs: Observation) -> PlanOutput:
         """Commands of the M agents of ``obs`` (row i from row i only)."""
         u = own_speed(obs, self.settings)
@@ -221,6 +226,9 @@ class StraightToGoal:
 @dataclass(frozen=True)
 class MVPSettings:
     """Parameters of the Modified Voltage Potential (see the module docstring).
+
+    No defaults here: the scenario's ``[planner]`` table declares them (build
+    with :meth:`from_params`).
 
     Attributes
     ----------
@@ -234,11 +242,11 @@ class MVPSettings:
         Use MVP's vertical resolution component.
     """
 
-    lookahead_s: float = 300.0
-    resolution_factor: float = 1.05
-    rpz_m: float | None = None
-    hpz_m: float | None = None
-    vertical: bool = False
+    lookahead_s: float
+    resolution_factor: float
+    rpz_m: float | None
+    hpz_m: float | None
+    vertical: bool
 
     @staticmethod
     def from_params(p: PlannerParams) -> MVPSettings:
@@ -258,25 +266,21 @@ def mvp_resolution(obs: Observation, v_own_mps: FloatArray, mvp: MVPSettings) ->
     Parameters
     ----------
     obs : Observation
-        M agents with K neighbour slots each. Neighbour velocities are
-        ``speed * J(elevation, azimuth)`` of the received tracks; slots
-        without a valid track contribute nothing.
+        M agents with their neighbour lists (E entries in all). Neighbour
+        velocities are those of the received tracks.
     v_own_mps : ndarray, shape (M, 3)
         The own velocity the conflicts are predicted for [m/s] (the
         planner passes its nominal, goal-pointing velocity).
     mvp : MVPSettings
     """
     v_own = np.asarray(v_own_mps, dtype=float)
-    v_nbr = obs.nbr_speed_mps[:, :, None] * forward_unit_vector(
-        obs.nbr_orientation_rad[:, :, ELEVATION], obs.nbr_orientation_rad[:, :, AZIMUTH]
-    )  # (M, K, 3)
-    clearance = obs.radius_m[:, None] + np.where(obs.nbr_valid, obs.nbr_radius_m, 0.0)  # (M, K)
+    agent = obs.entry_agent()  # (E,): whose list each entry is in
+    clearance = obs.radius_m[agent] + obs.nbr_radius_m  # (E,)
     rpz = clearance if mvp.rpz_m is None else np.full_like(clearance, mvp.rpz_m)
     hpz = clearance if mvp.hpz_m is None else np.full_like(clearance, mvp.hpz_m)
-    valid = obs.nbr_valid
-    # intruder position and velocity relative to own (NED); empty slots -> zeros (masked below)
-    drel = np.where(valid[..., None], obs.nbr_position_m - obs.position_m[:, None, :], 0.0)
-    vrel = np.where(valid[..., None], v_nbr - v_own[:, None, :], 0.0)
+    # intruder position and velocity relative to own (NED), one row per list entry
+    drel = obs.nbr_position_m - obs.position_m[agent]
+    vrel = obs.nbr_velocity_mps - v_own[agent]
     # --- state-based conflict detection (horizontal CPA, vertical crossing) ---
     dist2 = np.sum(drel[..., :2] ** 2, axis=-1)
     dist = np.sqrt(dist2)
@@ -299,7 +303,7 @@ def mvp_resolution(obs: Observation, v_own_mps: FloatArray, mvp: MVPSettings) ->
     t_out_v = np.where(moving_v, np.maximum(t_a, t_b), np.where(overlap, np.inf, -np.inf))
     t_in = np.maximum(t_in_h, t_in_v)
     t_out = np.minimum(t_out_h, t_out_v)
-    conflict = valid & horizontal & (t_in <= t_out) & (t_out > 0.0) & (t_in < mvp.lookahead_s)
+    conflict = horizontal & (t_in <= t_out) & (t_out > 0.0) & (t_in < mvp.lookahead_s)
     # --- MVP horizontal resolution ---
     r_res = mvp.resolution_factor * rpz
     dcpa = drel[..., :2] + vrel[..., :2] * tcpa[..., None]  # (M, K, 2)
@@ -342,7 +346,10 @@ def mvp_resolution(obs: Observation, v_own_mps: FloatArray, mvp: MVPSettings) ->
     # the pushes are (north, east, up) towards the intruder's CPA position; own resolution is
     # minus their sum over its conflicts (BlueSky: dv1 -= dv_mvp), then up -> NED z (down)
     dv = np.where(conflict[..., None], dv, 0.0)
-    resolution = -np.sum(dv, axis=1)
+    m = obs.n_agents
+    resolution = np.empty((m, 3))
+    for c in range(3):  # sum over each agent's conflicts, entry by entry
+        resolution[:, c] = -np.bincount(agent, weights=dv[:, c], minlength=m)
     resolution[:, 2] = -resolution[:, 2]
     return resolution
 
@@ -353,6 +360,11 @@ class ModifiedVoltagePotential:
 
     settings: BaselineSettings
     mvp: MVPSettings
+
+    @property
+    def neighbour_radius_m(self) -> float | None:
+        """None: MVP's look-ahead reaches any track."""
+        return None
 
     def plan(self, obs: Observation) -> PlanOutput:
         """Commands of the M agents of ``obs`` (row i from row i only)."""

@@ -1,11 +1,15 @@
 """What one aircraft knows when it plans: the Observation.
 
 An :class:`Observation` holds a batch of M agents (the leading axis); for each,
-its own state, its own goal, and its K received neighbour tracks. There is no
-field through which another agent's goal or true state could reach a
-planner: decentralisation is built into the type. Planners are vectorised
-over the agent axis but never reduce across it, so planning a batch equals
-planning each agent alone.
+its own state, its own goal, and the list of neighbour tracks it received. There
+is no field through which another agent's goal or true state could reach a
+planner: decentralisation is built into the type. Planners never reduce across
+agents, so planning a batch equals planning each agent alone.
+
+Neighbour lists are CSR-style (compressed sparse rows): agent i's neighbours
+are the entries ``nbr_indptr[i]:nbr_indptr[i + 1]`` of the per-entry arrays,
+in increasing track column. Only usable tracks are listed (there are no
+invalid slots); with a neighbour radius, only tracks within it of the agent.
 """
 
 from __future__ import annotations
@@ -14,9 +18,12 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from atm_dnf.state import BoolArray, Envelope, FleetState, FloatArray
+from atm_dnf.state import BoolArray, Envelope, FleetState, FloatArray, forward_unit_vector
 from atm_dnf.surveillance.tracks import TrackTable
+
+IntArray = np.ndarray
 
 
 @dataclass(frozen=True)
@@ -37,16 +44,18 @@ class Observation:
         Own goal position, NED [m].
     goal_attitude_rad : ndarray, shape (M, 2)
         Own goal (elevation, azimuth) [rad].
-    nbr_position_m : ndarray, shape (M, K, 3)
+    nbr_indptr : ndarray of int64, shape (M + 1,)
+        Agent i's neighbours are entries ``nbr_indptr[i]:nbr_indptr[i + 1]``.
+    nbr_track : ndarray of int64, shape (E,)
+        Track column of each entry (the sender's fleet index, or N + g for
+        the g-th unregistered transmitter of MAVLink surveillance).
+    nbr_position_m : ndarray, shape (E, 3)
         Received neighbour positions [m].
-    nbr_orientation_rad : ndarray, shape (M, K, 3)
-        Received neighbour (bank, elevation, azimuth) of the velocity [rad].
-    nbr_speed_mps : ndarray, shape (M, K)
-        Received neighbour speeds [m/s].
-    nbr_radius_m : ndarray, shape (M, K)
+    nbr_velocity_mps : ndarray, shape (E, 3)
+        Received neighbour velocities, NED [m/s] (speed times J(elevation,
+        azimuth) of the track).
+    nbr_radius_m : ndarray, shape (E,)
         Neighbour protected radii [m].
-    nbr_valid : ndarray of bool, shape (M, K)
-        Which neighbour slots hold a usable track.
     min_speed_mps, max_speed_mps : ndarray, shape (M,)
         Own speed envelope [m/s] for the ``flyable`` policy (NaN when the
         agent has no aircraft profile).
@@ -58,11 +67,11 @@ class Observation:
     radius_m: FloatArray
     goal_m: FloatArray
     goal_attitude_rad: FloatArray
+    nbr_indptr: IntArray
+    nbr_track: IntArray
     nbr_position_m: FloatArray
-    nbr_orientation_rad: FloatArray
-    nbr_speed_mps: FloatArray
+    nbr_velocity_mps: FloatArray
     nbr_radius_m: FloatArray
-    nbr_valid: BoolArray
     min_speed_mps: FloatArray
     max_speed_mps: FloatArray
 
@@ -71,24 +80,39 @@ class Observation:
         """Batch size M."""
         return int(self.position_m.shape[0])
 
+    @property
+    def n_entries(self) -> int:
+        """Total number of neighbour entries E."""
+        return int(self.nbr_track.shape[0])
+
+    def entry_agent(self) -> IntArray:
+        """The agent each entry belongs to, shape (E,) (increasing)."""
+        return np.repeat(np.arange(self.n_agents), np.diff(self.nbr_indptr))
+
     def select(self, index: int | slice | np.ndarray) -> Observation:
         """Sub-batch along the agent axis (keeps the axis for a single int)."""
         if isinstance(index, int | np.integer):
             index = slice(int(index), int(index) + 1)
+        agents = np.arange(self.n_agents)[index]
+        starts, stops = self.nbr_indptr[agents], self.nbr_indptr[agents + 1]
+        counts = stops - starts
+        indptr = np.zeros(agents.size + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        entries = np.repeat(starts - indptr[:-1], counts) + np.arange(indptr[-1])
         return Observation(
-            self.position_m[index],
-            self.orientation_rad[index],
-            self.speed_mps[index],
-            self.radius_m[index],
-            self.goal_m[index],
-            self.goal_attitude_rad[index],
-            self.nbr_position_m[index],
-            self.nbr_orientation_rad[index],
-            self.nbr_speed_mps[index],
-            self.nbr_radius_m[index],
-            self.nbr_valid[index],
-            self.min_speed_mps[index],
-            self.max_speed_mps[index],
+            self.position_m[agents],
+            self.orientation_rad[agents],
+            self.speed_mps[agents],
+            self.radius_m[agents],
+            self.goal_m[agents],
+            self.goal_attitude_rad[agents],
+            indptr,
+            self.nbr_track[entries],
+            self.nbr_position_m[entries],
+            self.nbr_velocity_mps[entries],
+            self.nbr_radius_m[entries],
+            self.min_speed_mps[agents],
+            self.max_speed_mps[agents],
         )
 
 
@@ -99,15 +123,17 @@ def build_observations(
     goal_attitude_rad: FloatArray,
     tracks: TrackTable,
     envelope: Envelope | None = None,
+    neighbour_radius_m: float | None = None,
 ) -> Observation:
     """Assemble one Observation per aircraft from its own data and its track row.
 
-    Agent i's neighbour slots are all j != i in increasing index order (K = N - 1),
-    followed by the G track columns of unregistered transmitters if the table has
-    them (MAVLink surveillance with ghost intruders: K = N - 1 + G).
-    Only ``own`` row i, goal row i and track row i enter observation i.
-    A loop that builds observations at every planner tick keeps an
-    :class:`ObservationBuilder` instead (same arrays, less work per tick).
+    Agent i's neighbours are its valid track columns j != i in increasing
+    order, the N fleet columns then the G columns of unregistered transmitters
+    if the table has them (MAVLink surveillance with ghost intruders); with
+    ``neighbour_radius_m``, only those whose received position lies within it
+    of agent i's own position. Only ``own`` row i, goal row i and track row i
+    enter observation i. A loop that builds observations at every planner tick
+    keeps an :class:`ObservationBuilder` instead.
 
     Parameters
     ----------
@@ -120,11 +146,13 @@ def build_observations(
     goal_attitude_rad : ndarray, shape (N, 2)
         Goal (elevation, azimuth) [rad].
     tracks : TrackTable
-        N x N received tracks.
+        N x (N + G) received tracks.
     envelope : Envelope or None
         Own flight envelopes (``flyable`` policy).
+    neighbour_radius_m : float or None
+        Range beyond which a track cannot affect the planner [m]; None: all.
     """
-    builder = ObservationBuilder(radius_m, goal_m, goal_attitude_rad, envelope)
+    builder = ObservationBuilder(radius_m, goal_m, goal_attitude_rad, envelope, neighbour_radius_m)
     return builder.from_tracks(own, tracks)
 
 
@@ -132,9 +160,7 @@ class ObservationBuilder:
     """Builds a fleet's Observations at every planner tick of a run.
 
     Holds what does not change from one planner tick to the next (own radii,
-    goals and speed bounds as float arrays, the neighbour slots of each track
-    table width), so that a tick costs one gather per neighbour field. The
-    observations are those of :func:`build_observations`, array for array.
+    goals and speed bounds as float arrays, the neighbour radius).
 
     Parameters
     ----------
@@ -147,6 +173,9 @@ class ObservationBuilder:
     envelope : Envelope or None
         Own flight envelopes (``flyable`` policy); without one the speed
         bounds are NaN.
+    neighbour_radius_m : float or None
+        Tracks farther than this from the agent are not listed [m] (the
+        planner's ``neighbour_radius_m``); None lists every usable track.
     """
 
     def __init__(
@@ -155,12 +184,15 @@ class ObservationBuilder:
         goal_m: FloatArray,
         goal_attitude_rad: FloatArray,
         envelope: Envelope | None = None,
+        neighbour_radius_m: float | None = None,
     ) -> None:
-        self.radius_m = np.asarray(radius_m, dtype=float)
-        self.goal_m = np.asarray(goal_m, dtype=float)
-        self.goal_attitude_rad = np.asarray(goal_attitude_rad, dtype=float)
-        self.envelope = envelope
-        self._slots: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self.radius_m = np.ascontiguousarray(radius_m, dtype=float)
+        self.goal_m = np.ascontiguousarray(goal_m, dtype=float)
+        self.goal_attitude_rad = np.ascontiguousarray(goal_attitude_rad, dtype=float)
+        n = self.radius_m.shape[0]
+        self.min_speed_mps = np.full(n, np.nan) if envelope is None else envelope.min_speed_mps
+        self.max_speed_mps = np.full(n, np.nan) if envelope is None else envelope.max_speed_mps
+        self.neighbour_radius_m = neighbour_radius_m
 
     def from_tracks(self, own: FleetState, tracks: TrackTable) -> Observation:
         """Observations of ``own``'s N aircraft from their rows of ``tracks``.
@@ -172,29 +204,34 @@ class ObservationBuilder:
         tracks : TrackTable
             Received tracks, shape (N, N + G).
         """
-        n, m = own.n_agents, tracks.n_tracks
-        _, flat = self._slot_index(n, m)
-        rows = tracks.n_agents * m
-
-        def gather(table: np.ndarray) -> np.ndarray:
-            # row i, column others[i, k] of the (N, M, ...) table: one take on its rows
-            return table.reshape(rows, *table.shape[2:]).take(flat, axis=0)
-
+        n = own.n_agents
+        listed = tracks.valid & own.active[:, None]
+        listed[np.arange(n), np.arange(n)] = False  # never one's own track
+        if self.neighbour_radius_m is not None:
+            gap = tracks.position_m - own.position_m[:, None, :]
+            listed &= np.einsum("ijc,ijc->ij", gap, gap) <= self.neighbour_radius_m**2
+        rows, cols = np.nonzero(listed)  # row-major: by agent, then by column
+        orientation = tracks.orientation_rad[rows, cols]
+        velocity = tracks.speed_mps[rows, cols][:, None] * forward_unit_vector(
+            orientation[:, 1], orientation[:, 2]
+        )
         return self._observation(
             own,
-            nbr_position_m=gather(tracks.position_m),
-            nbr_orientation_rad=gather(tracks.orientation_rad),
-            nbr_speed_mps=gather(tracks.speed_mps),
-            nbr_radius_m=gather(np.asarray(tracks.radius_m, dtype=float)),
-            nbr_valid=gather(tracks.valid) & own.active[:, None],
+            _indptr(rows, n),
+            cols.astype(np.int64),
+            np.ascontiguousarray(tracks.position_m[rows, cols]),
+            velocity,
+            np.asarray(tracks.radius_m, dtype=float)[rows, cols],
         )
 
     def from_truth(self, own: FleetState, truth: FleetState, radius_m: FloatArray) -> Observation:
         """Observations with perfect tracks of ``truth`` (ideal surveillance).
 
         Equal, array for array, to ``from_tracks(own, TrackTable.from_truth(truth,
-        radius_m))``, without building the (N, N) table: neighbour slot k of agent i
-        is aircraft ``others[i, k]``, valid when both are active.
+        radius_m))``, without building the (N, N) table: agent i lists every
+        active aircraft j != i (within the neighbour radius, found with a k-d
+        tree) when i itself is active in both ``own`` and ``truth``. Velocities
+        are computed once per aircraft.
 
         Parameters
         ----------
@@ -206,31 +243,35 @@ class ObservationBuilder:
             Protected radii of the tracked aircraft [m].
         """
         n = own.n_agents
-        others, _ = self._slot_index(n, truth.n_agents)
-        active = truth.active
-        valid = active.take(others) & active[:n, None]
-        if own.active is not active:  # else the receivers' own flags are already in
-            valid &= own.active[:, None]
+        receiving = own.active & truth.active[:n]
+        senders = np.flatnonzero(truth.active)
+        if self.neighbour_radius_m is None:
+            rows, cols = _all_pairs(np.flatnonzero(receiving), senders, n)
+        else:
+            rows, cols = _pairs_within(
+                own.position_m, receiving, truth.position_m, senders, self.neighbour_radius_m
+            )
+        velocity = truth.speed_mps[:, None] * forward_unit_vector(
+            truth.orientation_rad[:, 1], truth.orientation_rad[:, 2]
+        )  # once per aircraft
         return self._observation(
             own,
-            nbr_position_m=truth.position_m.take(others, axis=0),
-            nbr_orientation_rad=truth.orientation_rad.take(others, axis=0),
-            nbr_speed_mps=truth.speed_mps.take(others),
-            nbr_radius_m=np.asarray(radius_m, dtype=float).take(others),
-            nbr_valid=valid,
+            _indptr(rows, n),
+            cols,
+            truth.position_m[cols],
+            velocity[cols],
+            np.asarray(radius_m, dtype=float)[cols],
         )
 
     def _observation(
         self,
         own: FleetState,
+        indptr: IntArray,
+        track: IntArray,
         nbr_position_m: FloatArray,
-        nbr_orientation_rad: FloatArray,
-        nbr_speed_mps: FloatArray,
+        nbr_velocity_mps: FloatArray,
         nbr_radius_m: FloatArray,
-        nbr_valid: BoolArray,
     ) -> Observation:
-        n = own.n_agents
-        env = self.envelope
         return Observation(
             position_m=own.position_m,
             orientation_rad=own.orientation_rad,
@@ -238,41 +279,65 @@ class ObservationBuilder:
             radius_m=self.radius_m,
             goal_m=self.goal_m,
             goal_attitude_rad=self.goal_attitude_rad,
+            nbr_indptr=indptr,
+            nbr_track=track,
             nbr_position_m=nbr_position_m,
-            nbr_orientation_rad=nbr_orientation_rad,
-            nbr_speed_mps=nbr_speed_mps,
+            nbr_velocity_mps=nbr_velocity_mps,
             nbr_radius_m=nbr_radius_m,
-            nbr_valid=nbr_valid,
-            min_speed_mps=np.full(n, np.nan) if env is None else env.min_speed_mps,
-            max_speed_mps=np.full(n, np.nan) if env is None else env.max_speed_mps,
+            min_speed_mps=self.min_speed_mps,
+            max_speed_mps=self.max_speed_mps,
         )
 
-    def _slot_index(self, n_agents: int, n_tracks: int) -> tuple[np.ndarray, np.ndarray]:
-        """Neighbour slots ``others`` (N, K) and their flat indices ``i * M + others``.
 
-        Slots are every fleet column j != i, then the M - N columns of
-        unregistered transmitters; computed once per table shape.
-        """
-        key = (n_agents, n_tracks)
-        cached = self._slots.get(key)
-        if cached is None:
-            others = neighbour_index(n_agents)  # (N, N-1)
-            if n_tracks > n_agents:  # MAVLink: slots of unregistered transmitters follow
-                extra = np.broadcast_to(
-                    np.arange(n_agents, n_tracks), (n_agents, n_tracks - n_agents)
-                )
-                others = np.concatenate([others, extra], axis=1)
-            flat = np.arange(n_agents)[:, None] * n_tracks + others
-            cached = (others, flat)
-            self._slots[key] = cached
-        return cached
+def _indptr(rows: IntArray, n_agents: int) -> IntArray:
+    """CSR row pointer of the sorted row index of every entry, shape (N + 1,)."""
+    indptr = np.zeros(n_agents + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n_agents), out=indptr[1:])
+    return indptr
 
 
-def neighbour_index(n_agents: int) -> np.ndarray:
-    """Indices j != i for every i, shape (N, N - 1), increasing along each row."""
-    idx = np.broadcast_to(np.arange(n_agents), (n_agents, n_agents))
-    mask = ~np.eye(n_agents, dtype=bool)
-    return idx[mask].reshape(n_agents, n_agents - 1)
+def _all_pairs(receivers: IntArray, senders: IntArray, n_agents: int) -> tuple[IntArray, IntArray]:
+    """Every (receiver, sender) pair with receiver != sender, sorted by receiver then sender."""
+    rows = np.repeat(receivers, senders.size)
+    cols = np.tile(senders, receivers.size)
+    keep = rows != cols
+    return rows[keep].astype(np.int64), cols[keep].astype(np.int64)
+
+
+def _pairs_within(
+    own_position_m: FloatArray,
+    receiving: BoolArray,
+    sender_position_m: FloatArray,
+    senders: IntArray,
+    radius_m: float,
+) -> tuple[IntArray, IntArray]:
+    """(receiver, sender) pairs at most ``radius_m`` apart, receiver != sender, sorted.
+
+    Parameters
+    ----------
+    own_position_m : ndarray, shape (N, 3)
+        Receivers' own positions [m].
+    receiving : ndarray of bool, shape (N,)
+        Which receivers plan.
+    sender_position_m : ndarray, shape (S_all, 3)
+        Senders' positions [m].
+    senders : ndarray of int, shape (S,)
+        Which senders are listed (their rows of ``sender_position_m``).
+    radius_m : float
+    """
+    receivers = np.flatnonzero(receiving)
+    if receivers.size == 0 or senders.size == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty
+    tree_r = cKDTree(own_position_m[receivers])
+    tree_s = cKDTree(sender_position_m[senders])
+    found = tree_r.sparse_distance_matrix(tree_s, radius_m, output_type="ndarray")
+    rows = receivers[found["i"]].astype(np.int64)
+    cols = senders[found["j"]].astype(np.int64)
+    keep = rows != cols
+    rows, cols = rows[keep], cols[keep]
+    order = np.lexsort((cols, rows))
+    return rows[order], cols[order]
 
 
 @dataclass(frozen=True)
@@ -301,8 +366,18 @@ class PlanOutput:
 
 
 class Planner(Protocol):
-    """Anything that turns observations into commands (DNF, baselines)."""
+    """Anything that turns observations into commands (DNF, baselines).
+
+    ``neighbour_radius_m`` is the range [m] beyond which a track cannot change
+    the planner's commands (None: any track can); the simulation lists only
+    the tracks within it.
+    """
+
+    @property
+    def neighbour_radius_m(self) -> float | None:
+        """Range [m] beyond which tracks do not matter, or None."""
+        ...
 
     def plan(self, obs: Observation) -> PlanOutput:
-        """Commands for each agent of ``obs``; row i depends on row i only."""
+        """Commands for each agent of ``obs``; agent i's depend on its own row and list only."""
         ...

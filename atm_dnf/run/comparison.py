@@ -87,6 +87,11 @@ class ReplayPlanner:
         self.planner_every = planner_every
         self.calls = 0
 
+    @property
+    def neighbour_radius_m(self) -> float | None:
+        """0: a replay reads no track."""
+        return 0.0
+
     def plan(self, obs: Observation) -> PlanOutput:
         """The command in effect at this planner tick of the recorded run."""
         tick = self.calls * self.planner_every

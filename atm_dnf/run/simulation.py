@@ -249,7 +249,11 @@ class Simulation:
         stop_when_all_arrived = self.scenario.simulation.stop_when_all_arrived
         surveillance, flight_model = self.surveillance, self.flight_model
         builder = ObservationBuilder(
-            self.radius_m, self.goal_m, self.goal_attitude_rad, self.envelope
+            self.radius_m,
+            self.goal_m,
+            self.goal_attitude_rad,
+            self.envelope,
+            self.planner.neighbour_radius_m,
         )
         commands = Commands.zeros(n)
         dt = 1.0 / physics_hz

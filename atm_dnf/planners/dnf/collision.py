@@ -1,4 +1,5 @@
-"""The collision function G_i of the DNF and its sensitivity to each neighbour.
+"""The collision function G_i of the DNF and its sensitivity to each neighbour (numpy oracle of
+:mod:`atm_dnf.planners.dnf.kernels`).
 
 Everything here is dimensionless (positions divided by the workspace radius).
 G_i is returned through its logarithm, so that a product over hundreds of

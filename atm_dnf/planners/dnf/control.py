@@ -1,4 +1,7 @@
-"""The control law (3)-(5) of the paper, vectorised over a batch of agents.
+"""The control law (3)-(5) of the paper, vectorised over a batch of agents (numpy oracle).
+
+The planner runs the compiled kernels of :mod:`atm_dnf.planners.dnf.kernels`;
+this implementation is kept as their test oracle (``tests/test_dnf_kernels.py``).
 
 Given an agent's own state, its own goal and its neighbours' tracks (all
 normalised by the workspace radius), :func:`dnf_commands` returns
@@ -36,6 +39,7 @@ from atm_dnf.planners.dnf.potential import (
     potential_context,
     potential_terms,
 )
+from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import BoolArray, FloatArray
 
 _FD_DISPLACEMENT = 1e-6  # [workspace radii] displacement of the d/dt phi_nh difference
@@ -45,13 +49,29 @@ _TWO_PI = 2.0 * np.pi
 
 @dataclass(frozen=True)
 class ControlGains:
-    """Gains of (3); ``k_phi`` is (bank, elevation, azimuth)."""
+    """Gains of (3); ``k_phi`` is (bank, elevation, azimuth).
 
-    k_u: float = 1.0
-    k_z: float = 1.0
-    k_phi: tuple[float, float, float] = (2.0, 2.0, 2.0)
-    eps: float = 0.05
-    u_bound: float = 5.0  # [workspace radii / s]
+    No defaults here: the scenario's :class:`~atm_dnf.scenario.model.PlannerParams`
+    declares them (build with :meth:`from_planner_params`).
+    """
+
+    k_u: float
+    k_z: float
+    k_phi: tuple[float, float, float]
+    eps: float
+    u_bound: float  # [workspace radii / s]
+
+    @staticmethod
+    def from_planner_params(params: PlannerParams) -> ControlGains:
+        """The gains of the scenario's ``[planner]`` table."""
+        k1, k2, k3 = params.k_phi
+        return ControlGains(
+            k_u=params.k_u,
+            k_z=params.k_z,
+            k_phi=(float(k1), float(k2), float(k3)),
+            eps=params.eps,
+            u_bound=params.u_bound,
+        )
 
 
 @dataclass(frozen=True)

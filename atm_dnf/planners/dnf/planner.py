@@ -1,8 +1,11 @@
 """The decentralised DNF planner: Observation in, Commands out.
 
 Each agent's command is a function of its own row of the Observation only:
-its own state, its own goal and the neighbour tracks it received. The batch
-axis is only for speed (numpy over agents, never a reduction across them).
+its own state, its own goal and the neighbour tracks it received. The work
+is done by the compiled kernels of :mod:`atm_dnf.planners.dnf.kernels` (one
+loop over the agents, one over each agent's neighbour list);
+:class:`~atm_dnf.planners.dnf.oracle.OracleDNFPlanner` runs the same law
+through the numpy oracle.
 
 Speed policies:
 
@@ -13,18 +16,71 @@ Speed policies:
   speed envelope [min_speed, max_speed] (a negative raw u becomes the minimum
   speed). Rate and angle limits are applied by the flight model's envelope
   clipping; capture at the goal by :mod:`atm_dnf.run.capture`.
+
+Neighbour radius. With a sensing radius d_s and the product form, a neighbour
+farther than d_s contributes b_ij = 1 exactly (log G_i gains 0, its gradient
+is 0), so it cannot change the command: the planner asks for the tracks within
+``d_s`` plus ``NEIGHBOUR_MARGIN`` (the displaced positions of the d/dt phi_nh
+difference move by at most 1e-6 workspace radii each). The relations form
+lets a saturated neighbour (b_ij = 1) still enter the relations of the m
+nearest, so it asks for every track.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from atm_dnf.planners.dnf.control import ControlGains, NormalisedInputs, dnf_commands, unit_vectors
+from atm_dnf.planners.dnf import kernels
+from atm_dnf.planners.dnf.control import ControlGains
 from atm_dnf.planners.dnf.potential import PotentialParams
 from atm_dnf.planners.observation import Observation, PlanOutput
 from atm_dnf.scenario.model import PlannerParams, Scenario
+
+NEIGHBOUR_MARGIN = 1e-4
+"""[workspace radii] added to the sensing radius when listing neighbours (100 x the
+largest relative displacement of the d/dt phi_nh difference)."""
+
+
+def kernel_parameters(
+    potential: PotentialParams,
+    gains: ControlGains,
+    world_radius_m: float,
+    speed_policy: str,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``fp`` (float64) and ``ip`` (int64) parameter arrays of the kernels."""
+    for name, value, allowed in (
+        ("collision_form", potential.collision_form, ("product", "relations")),
+        ("f_form", potential.f_form, ("cubic", "quintic")),
+        ("workspace_form", potential.workspace_form, ("paper", "smooth")),
+        ("speed_policy", speed_policy, ("paper", "flyable")),
+    ):
+        if value not in allowed:
+            raise ValueError(f"unknown {name} {value!r}")
+    fp = np.zeros(kernels.N_FLOAT_PARAMS)
+    fp[kernels.F_K] = potential.k
+    fp[kernels.F_EPS_NH] = potential.eps_nh
+    fp[kernels.F_X] = potential.X
+    fp[kernels.F_Y] = potential.Y
+    fp[kernels.F_LAMBDA] = potential.relation_lambda
+    fp[kernels.F_H] = potential.relation_h
+    fp[kernels.F_SENSING] = -1.0 if potential.sensing_radius is None else potential.sensing_radius
+    fp[kernels.F_K_U] = gains.k_u
+    fp[kernels.F_K_Z] = gains.k_z
+    fp[kernels.F_K_PHI1], fp[kernels.F_K_PHI2], fp[kernels.F_K_PHI3] = gains.k_phi
+    fp[kernels.F_EPS] = gains.eps
+    fp[kernels.F_U_BOUND] = gains.u_bound
+    fp[kernels.F_SCALE] = 1.0 / world_radius_m
+    fp[kernels.F_RADIUS] = world_radius_m
+    ip = np.zeros(kernels.N_INT_PARAMS, dtype=np.int64)
+    ip[kernels.I_RELATIONS] = potential.collision_form == "relations"
+    ip[kernels.I_QUINTIC] = potential.f_form == "quintic"
+    ip[kernels.I_SMOOTH_WORKSPACE] = potential.workspace_form == "smooth"
+    ip[kernels.I_MAX_RELATION_NEIGHBOURS] = potential.max_relation_neighbours
+    ip[kernels.I_FORWARD_ONLY] = speed_policy == "flyable"
+    ip[kernels.I_HAS_BOUNDS] = speed_policy == "flyable"
+    return fp, ip
 
 
 @dataclass(frozen=True)
@@ -45,35 +101,26 @@ class DNFPlanner:
     potential: PotentialParams
     gains: ControlGains
     world_radius_m: float
-    speed_policy: str = "paper"
+    speed_policy: str
+    _fp: np.ndarray = field(init=False, repr=False, compare=False)
+    _ip: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        fp, ip = kernel_parameters(
+            self.potential, self.gains, self.world_radius_m, self.speed_policy
+        )
+        object.__setattr__(self, "_fp", fp)
+        object.__setattr__(self, "_ip", ip)
 
     @staticmethod
     def from_params(params: PlannerParams, world_radius_m: float, speed_policy: str) -> DNFPlanner:
         """Build from the scenario's ``[planner]`` table."""
-        sensing = (
-            None if params.sensing_radius_m is None else params.sensing_radius_m / world_radius_m
+        return DNFPlanner(
+            PotentialParams.from_planner_params(params, world_radius_m),
+            ControlGains.from_planner_params(params),
+            world_radius_m,
+            speed_policy,
         )
-        potential = PotentialParams(
-            k=params.k,
-            eps_nh=params.eps_nh,
-            X=params.X,
-            Y=params.Y,
-            collision_form=params.collision_form,
-            relation_lambda=params.relation_lambda,
-            relation_h=params.relation_h,
-            max_relation_neighbours=params.max_relation_neighbours,
-            sensing_radius=sensing,
-            f_form=params.f_form,
-            workspace_form=params.workspace_form,
-        )
-        gains = ControlGains(
-            k_u=params.k_u,
-            k_z=params.k_z,
-            k_phi=tuple(params.k_phi),  # type: ignore[arg-type]
-            eps=params.eps,
-            u_bound=params.u_bound,
-        )
-        return DNFPlanner(potential, gains, world_radius_m, speed_policy)
 
     @staticmethod
     def from_scenario(scenario: Scenario) -> DNFPlanner:
@@ -82,40 +129,46 @@ class DNFPlanner:
             scenario.planner, scenario.world.radius_m, scenario.simulation.speed_policy
         )
 
-    def normalise(self, obs: Observation) -> NormalisedInputs:
-        """Observation in workspace-radius units."""
-        scale = 1.0 / self.world_radius_m
-        nbr_angles = obs.nbr_orientation_rad
-        v_nbr = (
-            obs.nbr_speed_mps[:, :, None]
-            * unit_vectors(nbr_angles[:, :, 1], nbr_angles[:, :, 2])[0]
+    @property
+    def neighbour_radius_m(self) -> float | None:
+        """Range [m] beyond which a track cannot change a command (module docstring)."""
+        sensing = self.potential.sensing_radius
+        if sensing is None or self.potential.collision_form != "product":
+            return None
+        return (sensing + NEIGHBOUR_MARGIN) * self.world_radius_m
+
+    def diagnostics(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Run the kernel: u [m/s] (M,), omega [rad/s] (M, 3), diagnostics (D, M).
+
+        The rows of the diagnostics are the ``D_*`` constants of
+        :mod:`atm_dnf.planners.dnf.kernels`.
+        """
+        m = obs.position_m.shape[0]
+        u = np.empty(m)
+        omega = np.empty((m, 3))
+        diag = np.empty((kernels.N_DIAGNOSTICS, m))
+        kernels.plan_kernel(
+            obs.position_m,
+            obs.radius_m,
+            obs.orientation_rad,
+            obs.goal_m,
+            obs.goal_attitude_rad,
+            obs.nbr_indptr,
+            obs.nbr_position_m,
+            obs.nbr_radius_m,
+            obs.nbr_velocity_mps,
+            obs.min_speed_mps,
+            obs.max_speed_mps,
+            self._fp,
+            self._ip,
+            u,
+            omega,
+            diag,
         )
-        if scale == 1.0:  # x * 1.0 is x
-            return NormalisedInputs(
-                obs.position_m,
-                obs.radius_m,
-                obs.orientation_rad,
-                obs.goal_m,
-                obs.goal_attitude_rad,
-                obs.nbr_position_m,
-                obs.nbr_radius_m,
-                v_nbr,
-                obs.nbr_valid,
-            )
-        return NormalisedInputs(
-            q=obs.position_m * scale,
-            r=obs.radius_m * scale,
-            angles=obs.orientation_rad,
-            q_goal=obs.goal_m * scale,
-            goal_angles=obs.goal_attitude_rad,
-            q_nbr=obs.nbr_position_m * scale,
-            r_nbr=obs.nbr_radius_m * scale,
-            v_nbr=v_nbr * scale,
-            valid=obs.nbr_valid,
-        )
+        return u, omega, diag
 
     def plan(self, obs: Observation) -> PlanOutput:
-        """Commands of every agent in ``obs`` (row i from row i only).
+        """Commands of every agent in ``obs`` (agent i from its row and list only).
 
         Returns
         -------
@@ -123,26 +176,11 @@ class DNFPlanner:
             ``u_mps`` (M,) [m/s], ``omega_radps`` (M, 3) [rad/s], Phi_i,
             V_i and the guard flags.
         """
-        forward_only = self.speed_policy == "flyable"
-        bounds = None
-        if forward_only:
-            lo = np.where(np.isfinite(obs.min_speed_mps), obs.min_speed_mps, 0.0)
-            hi = np.where(np.isfinite(obs.max_speed_mps), obs.max_speed_mps, np.inf)
-            bounds = (lo / self.world_radius_m, hi / self.world_radius_m)
-        out = dnf_commands(
-            self.normalise(obs),
-            self.potential,
-            self.gains,
-            forward_only=forward_only,
-            speed_bounds=bounds,
-        )
-        u = out.u * self.world_radius_m
-        if bounds is not None:
-            u = np.clip(u, lo, hi)
+        u, omega, diag = self.diagnostics(obs)
         return PlanOutput(
             u_mps=u,
-            omega_radps=out.omega,
-            phi=out.phi,
-            lyapunov_terms=out.lyapunov_terms,
-            guard_active=out.guard_active,
+            omega_radps=omega,
+            phi=diag[kernels.D_PHI],
+            lyapunov_terms=diag[kernels.D_V],
+            guard_active=diag[kernels.D_GUARD] != 0.0,
         )

@@ -1,4 +1,8 @@
-"""The Dipolar Navigation Function Phi_i of eq. (2) and its analytic gradients.
+"""The Dipolar Navigation Function Phi_i of eq. (2) and its analytic gradients (numpy oracle).
+
+The planner runs the compiled kernels of :mod:`atm_dnf.planners.dnf.kernels`;
+this vectorised numpy implementation is kept as their test oracle, and its
+gradients are checked against central differences (``tests/test_dnf_gradients.py``).
 
     Phi_i = N_i / (N_i^k + B_i)^(1/k),  N_i = gamma_i + f(G_i),  B_i = H_i G_i beta0_i
     gamma_i = |q_i - q_di|^2,  H_i = eps_nh + p_i^2,  p_i = J(n_i2d)^T (q_i - q_di)
@@ -35,6 +39,7 @@ from atm_dnf.planners.dnf.collision import (
     relations_form,
     saturate,
 )
+from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import BoolArray, FloatArray
 
 _TINY = 1e-300
@@ -42,19 +47,41 @@ _TINY = 1e-300
 
 @dataclass(frozen=True)
 class PotentialParams:
-    """Dimensionless parameters of Phi_i (see ``docs/dnf-math.md``)."""
+    """Dimensionless parameters of Phi_i (see ``docs/dnf-math.md``).
 
-    k: float = 2.0
-    eps_nh: float = 0.05
-    X: float = 0.05
-    Y: float = 0.05
-    collision_form: str = "product"
-    relation_lambda: float = 1.0
-    relation_h: float = 1.0
-    max_relation_neighbours: int = 6
-    sensing_radius: float | None = None  # normalised by the workspace radius
-    f_form: str = "cubic"
-    workspace_form: str = "paper"
+    No defaults here: the scenario's :class:`~atm_dnf.scenario.model.PlannerParams`
+    declares them (build with :meth:`from_planner_params`).
+    """
+
+    k: float
+    eps_nh: float
+    X: float
+    Y: float
+    collision_form: str
+    relation_lambda: float
+    relation_h: float
+    max_relation_neighbours: int
+    sensing_radius: float | None  # normalised by the workspace radius
+    f_form: str
+    workspace_form: str
+
+    @staticmethod
+    def from_planner_params(params: PlannerParams, world_radius_m: float) -> PotentialParams:
+        """The potential part of the scenario's ``[planner]`` table (sensing radius normalised)."""
+        sensing = params.sensing_radius_m
+        return PotentialParams(
+            k=params.k,
+            eps_nh=params.eps_nh,
+            X=params.X,
+            Y=params.Y,
+            collision_form=params.collision_form,
+            relation_lambda=params.relation_lambda,
+            relation_h=params.relation_h,
+            max_relation_neighbours=params.max_relation_neighbours,
+            sensing_radius=None if sensing is None else sensing / world_radius_m,
+            f_form=params.f_form,
+            workspace_form=params.workspace_form,
+        )
 
 
 @dataclass(frozen=True)
