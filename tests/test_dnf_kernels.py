@@ -53,7 +53,10 @@ MIN_PER_CATEGORY = 20  # of each kind of configuration, per variant
 VARIANTS = [
     pytest.param(form, sensing, f_form, workspace, policy, id="-".join(ids))
     for form, sensing, f_form, workspace, policy in itertools.product(
-        ["product", "relations"], [None, 0.5], ["cubic", "quintic"], ["paper", "smooth"],
+        ["product", "relations"],
+        [None, 0.5],
+        ["cubic", "quintic"],
+        ["paper", "smooth"],
         ["paper", "flyable"],
     )  # fmt: skip
     for ids in [

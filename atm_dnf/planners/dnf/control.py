@@ -21,7 +21,10 @@ the observation): the smoothed reference angle is evaluated at the positions
 one small time step h ahead of and behind the present along the current flow
 (own velocity u_i J_i, neighbour velocities from their tracks), with sgn(p_i)
 frozen, and differenced centrally: error O(h^2) with h chosen so that the
-largest displacement is 1e-6 workspace radii.
+largest displacement is 1e-6 workspace radii. With a sensing radius d_s the
+largest displacement is taken over the neighbours closer than d_s + 5e-5
+(those that can change Phi_i within the step), so that tracks farther away
+leave the command unchanged to the bit.
 
 Guard for P_i -> 0 (the paper's Remark): |u_i| is bounded by ``u_bound``
 workspace radii per second; each activation is reported in ``guard_active``.
@@ -43,6 +46,7 @@ from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import BoolArray, FloatArray
 
 _FD_DISPLACEMENT = 1e-6  # [workspace radii] displacement of the d/dt phi_nh difference
+STEP_SPEED_MARGIN = 5e-5  # [workspace radii] beyond d_s: neighbours sizing the difference step
 _P_FLOOR = 1e-12  # |P_i| below this is treated as this, sign kept
 _TWO_PI = 2.0 * np.pi
 
@@ -296,8 +300,15 @@ def _reference_rate(
         Neighbour velocities (0 in invalid slots) [radii/s].
     """
     v_own = u[:, None] * own_dir
-    # max(|v_own|, max_j |v_j|); sqrt is monotone, so one sqrt of the largest square
-    nbr_sq = np.maximum.reduce(np.add.reduce(v_nbr * v_nbr, axis=2), axis=1, initial=0.0)
+    # max(|v_own|, max_j |v_j|); sqrt is monotone, so one sqrt of the largest square.
+    # With a sensing radius only neighbours that can change Phi_i count (closer than
+    # d_s + STEP_SPEED_MARGIN), so that tracks beyond it change nothing at all.
+    v_sq = np.add.reduce(v_nbr * v_nbr, axis=2)
+    if potential.sensing_radius is not None:
+        gap = x.q[:, None, :] - x.q_nbr
+        reach = potential.sensing_radius + STEP_SPEED_MARGIN
+        v_sq = np.where(np.add.reduce(gap * gap, axis=2) < reach * reach, v_sq, 0.0)
+    nbr_sq = np.maximum.reduce(v_sq, axis=1, initial=0.0)
     speed = np.sqrt(np.maximum(np.add.reduce(v_own * v_own, axis=1), nbr_sq))
     moving = speed > 0.0
     all_moving = np.count_nonzero(moving) == moving.size

@@ -16,7 +16,8 @@ Parameters travel as two small arrays, so that one compiled specialisation
 serves every variant of the scenario schema:
 
 * ``fp`` (float64): see the ``F_*`` indices below;
-* ``ip`` (int64): see the ``I_*`` indices below.
+* ``ip`` (int64): see the ``I_*`` indices below, followed (relations form)
+  by the relation tables of :func:`relation_tables`.
 
 The numpy implementation in :mod:`~atm_dnf.planners.dnf.collision`,
 :mod:`~atm_dnf.planners.dnf.potential` and :mod:`~atm_dnf.planners.dnf.control`
@@ -50,7 +51,8 @@ F_EPS = 12  # eps of the smoothing (5)
 F_U_BOUND = 13  # speed guard [workspace radii / s]
 F_SCALE = 14  # 1 / workspace radius [1/m]
 F_RADIUS = 15  # workspace radius [m]
-N_FLOAT_PARAMS = 16
+F_LOG_X = 16  # log X
+N_FLOAT_PARAMS = 17
 
 # --- indices of the integer parameters ip ---
 I_RELATIONS = 0  # 0: product form, 1: relations form
@@ -60,6 +62,8 @@ I_MAX_RELATION_NEIGHBOURS = 3  # m of the relations form
 I_FORWARD_ONLY = 4  # 1: flyable policy (sgn(p_i) = -1)
 I_HAS_BOUNDS = 5  # 1: clamp the flown speed to [lo, hi] in the d/dt phi_nh difference
 N_INT_PARAMS = 6
+# ip continues with the relation tables (relations form; see table_view):
+# offsets (m + 2), masks (T), levels (T) of relation_tables(m), m = ip[I_MAX_RELATION_NEIGHBOURS]
 
 # --- rows of the diagnostics output of plan_kernel, each of shape (M,) ---
 D_U = 0  # u_i of (3a) with the guard [workspace radii / s]
@@ -76,6 +80,7 @@ D_HAT_AZ = 10
 N_DIAGNOSTICS = 11
 
 FD_DISPLACEMENT = 1e-6  # [workspace radii] largest displacement of the d/dt phi_nh difference
+STEP_SPEED_MARGIN = 5e-5  # [workspace radii] neighbours closer than d_s + this size the step
 P_FLOOR = 1e-12  # |P_i| below this is treated as this, sign kept
 TINY = 1e-300  # floor of N_i inside its logarithm
 LOG2 = math.log(2.0)
@@ -192,6 +197,18 @@ def relation_tables(m_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
+def table_view(ip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (masks, levels, offsets) that follow the parameters in ``ip`` (views, no copy)."""
+    m = ip[I_MAX_RELATION_NEIGHBOURS] if ip[I_RELATIONS] == 1 else 0
+    start = N_INT_PARAMS
+    offsets = ip[start : start + m + 2]
+    total = offsets[m + 1]
+    masks = ip[start + m + 2 : start + m + 2 + total]
+    levels = ip[start + m + 2 + total : start + m + 2 + 2 * total]
+    return masks, levels, offsets
+
+
+@njit(cache=True)
 def relations_dlog(
     n: int,
     b: np.ndarray,
@@ -285,7 +302,7 @@ def agent_potential(
     fp: np.ndarray,
     ip: np.ndarray,
     tables: tuple[np.ndarray, np.ndarray, np.ndarray],
-    scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    scratch: tuple[np.ndarray, np.ndarray, np.ndarray],
     grad: np.ndarray,
 ) -> tuple[float, bool, bool, float, float, float, float]:
     """Phi_i of eq. (2) and grad_i Phi_i for agent i, neighbours moved by ``shift * v_j``.
@@ -317,16 +334,17 @@ def agent_potential(
         p_i = J(n_i2d)^T (q_i - q_di); the factor c_i of
         grad_j Phi_i = c_i grad_j log G_i (0 on contact); and
         sum_j grad_j log G_i^T v_j with normalised velocities, so that
-        dPhi_i/dt of (3a) is their product. ``scratch[3]`` holds
-        d log G_i / d beta_ij and ``scratch[4]`` q_i - q_j of each listed
-        neighbour on return.
+        dPhi_i/dt of (3a) is their product. Rows 2 and 3-5 of ``scratch[0]``
+        hold d log G_i / d beta_ij and q_i - q_j of each listed neighbour on
+        return.
     """
     scale = fp[F_SCALE]
     k = fp[F_K]
     sensing = fp[F_SENSING]
     start, stop = indptr[i], indptr[i + 1]
     n = stop - start
-    b, db, sel, dlog, diff, rel = scratch
+    work, sel, rel = scratch
+    b, db, dlog = work[0], work[1], work[2]
     # --- proximity beta_ij = |q_i - q_j|^2 - (r_i + r_j)^2 and b_ij [lit] ---
     contact = False
     for e in range(n):
@@ -337,7 +355,7 @@ def agent_potential(
             if shift != 0.0:
                 qj = qj + shift * (nbr_v[ent, c] * scale)
             d = qi[c] - qj
-            diff[e, c] = d
+            work[3 + c, e] = d
             beta += d * d
         rr = r_i + nbr_r[ent] * scale
         beta -= rr * rr
@@ -376,18 +394,18 @@ def agent_potential(
     nbr_dot_v = 0.0
     for e in range(n):
         w = 2.0 * dlog[e]
-        gl0 += w * diff[e, 0]
-        gl1 += w * diff[e, 1]
-        gl2 += w * diff[e, 2]
+        dx, dy, dz = work[3, e], work[4, e], work[5, e]
+        gl0 += w * dx
+        gl1 += w * dy
+        gl2 += w * dz
         ent = start + e
         nbr_dot_v -= w * (
-            diff[e, 0] * (nbr_v[ent, 0] * scale)
-            + diff[e, 1] * (nbr_v[ent, 1] * scale)
-            + diff[e, 2] * (nbr_v[ent, 2] * scale)
+            dx * (nbr_v[ent, 0] * scale)
+            + dy * (nbr_v[ent, 1] * scale)
+            + dz * (nbr_v[ent, 2] * scale)
         )
     # --- f_i(G_i) [lit]: only below X ---
-    log_x = math.log(fp[F_X])
-    near = log_g < log_x
+    near = log_g < fp[F_LOG_X]
     f = 0.0
     g_df = 0.0  # G f'(G)
     if near:
@@ -451,21 +469,21 @@ def agent_potential(
 
 
 @njit(cache=True)
-def make_scratch(
-    indptr: np.ndarray, m_max: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Scratch buffers for the longest neighbour list of ``indptr``."""
+def make_scratch(indptr: np.ndarray, ip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scratch buffers for the longest neighbour list of ``indptr``.
+
+    Returns ``(work, sel, rel)``: ``work`` (6, L) holds b_ij, db_ij/dbeta_ij,
+    d log G_i / d beta_ij and q_i - q_j (three rows) of each listed neighbour;
+    ``sel`` (m,) and ``rel`` (3, 2^m - 1) serve the relations form.
+    """
     longest = 0
     for i in range(indptr.shape[0] - 1):
         longest = max(longest, indptr[i + 1] - indptr[i])
-    n_rel = (1 << m_max) - 1
+    m = ip[I_MAX_RELATION_NEIGHBOURS] if ip[I_RELATIONS] == 1 else 0
     return (
-        np.empty(longest),
-        np.empty(longest),
-        np.empty(max(m_max, 1), dtype=np.int64),
-        np.empty(longest),
-        np.empty((longest, 3)),
-        np.empty((3, max(n_rel, 1))),
+        np.empty((6, longest)),
+        np.empty(max(m, 1), dtype=np.int64),
+        np.empty((3, max((1 << m) - 1, 1))),
     )
 
 
@@ -493,9 +511,8 @@ def potential_kernel(
     Outputs: ``phi`` (M,), ``grad_own`` (M, 3), ``grad_nbr`` (E, 3), ``contact``
     and ``outside`` (M,) bool.
     """
-    m_max = ip[I_MAX_RELATION_NEIGHBOURS]
-    tables = relation_tables(m_max if ip[I_RELATIONS] == 1 else 0)
-    scratch = make_scratch(indptr, m_max)
+    tables = table_view(ip)
+    scratch = make_scratch(indptr, ip)
     no_v = np.zeros((nbr_q.shape[0], 3))
     grad = np.empty(3)
     for i in range(q.shape[0]):
@@ -507,11 +524,11 @@ def potential_kernel(
         contact[i] = touch
         outside[i] = out
         grad_own[i, :] = grad
-        dlog, diff = scratch[3], scratch[4]
+        work = scratch[0]
         start = indptr[i]
         for e in range(indptr[i + 1] - start):  # grad_j log G_i = -2 dlogG/dbeta_ij (q_i - q_j)
             for c in range(3):
-                grad_nbr[start + e, c] = factor * (-2.0 * dlog[e] * diff[e, c])
+                grad_nbr[start + e, c] = factor * (-2.0 * work[2, e] * work[3 + c, e])
 
 
 @njit(cache=True)
@@ -581,16 +598,11 @@ def plan_kernel(
     forward_only = ip[I_FORWARD_ONLY] == 1
     has_bounds = ip[I_HAS_BOUNDS] == 1
     radius_m = fp[F_RADIUS]
-    m_max = ip[I_MAX_RELATION_NEIGHBOURS]
-    tables = relation_tables(m_max if ip[I_RELATIONS] == 1 else 0)
-    scratch = make_scratch(indptr, m_max)
-    qi = np.empty(3)
-    qd = np.empty(3)
-    q_goal = np.empty(3)
-    goal_dir = np.empty(3)
-    own_dir = np.empty(3)
-    grad = np.empty(3)
-    grad_d = np.empty(3)
+    tables = table_view(ip)
+    scratch = make_scratch(indptr, ip)
+    vectors = np.empty((7, 3))
+    qi, qd, q_goal, goal_dir = vectors[0], vectors[1], vectors[2], vectors[3]
+    own_dir, grad, grad_d = vectors[4], vectors[5], vectors[6]
     for i in range(position.shape[0]):
         for c in range(3):
             qi[c] = position[i, c] * scale
@@ -625,8 +637,15 @@ def plan_kernel(
         v_sq = 0.0
         for c in range(3):
             v_sq += (u_flown * own_dir[c]) ** 2
-        nbr_sq = 0.0
+        nbr_sq = 0.0  # the fastest neighbour that can change Phi_i within the step
+        reach = fp[F_SENSING] + STEP_SPEED_MARGIN
         for ent in range(indptr[i], indptr[i + 1]):
+            if fp[F_SENSING] > 0.0:
+                gap_sq = 0.0
+                for c in range(3):
+                    gap_sq += (qi[c] - nbr_q[ent, c] * scale) ** 2
+                if gap_sq >= reach * reach:
+                    continue
             w_sq = 0.0
             for c in range(3):
                 w_sq += (nbr_v[ent, c] * scale) ** 2
@@ -636,7 +655,7 @@ def plan_kernel(
         rate_az = 0.0
         if speed > 0.0:
             h = FD_DISPLACEMENT / speed
-            refs = np.empty(4)
+            el_ahead = az_ahead = el_behind = az_behind = 0.0
             flat = False
             for side in range(2):
                 sign = 1.0 if side == 0 else -1.0
@@ -648,12 +667,16 @@ def plan_kernel(
                     ip, tables, scratch, grad_d,
                 )  # fmt: skip
                 flat = flat or touch
-                refs[2 * side], refs[2 * side + 1] = reference_angles(
+                el_d, az_d = reference_angles(
                     grad_d[0], grad_d[1], grad_d[2], s, goal_el, goal_az, eps
                 )
+                if side == 0:
+                    el_ahead, az_ahead = el_d, az_d
+                else:
+                    el_behind, az_behind = el_d, az_d
             if not flat:
-                rate_el = wrap(refs[0] - refs[2]) / (2.0 * h)
-                rate_az = wrap(refs[1] - refs[3]) / (2.0 * h)
+                rate_el = wrap(el_ahead - el_behind) / (2.0 * h)
+                rate_az = wrap(az_ahead - az_behind) / (2.0 * h)
         # --- (3b), (3c) ---
         err_el = wrap(orientation[i, 1] - ref_el)
         err_az = wrap(orientation[i, 2] - ref_az)

@@ -73,6 +73,7 @@ def kernel_parameters(
     fp[kernels.F_U_BOUND] = gains.u_bound
     fp[kernels.F_SCALE] = 1.0 / world_radius_m
     fp[kernels.F_RADIUS] = world_radius_m
+    fp[kernels.F_LOG_X] = np.log(potential.X)
     ip = np.zeros(kernels.N_INT_PARAMS, dtype=np.int64)
     ip[kernels.I_RELATIONS] = potential.collision_form == "relations"
     ip[kernels.I_QUINTIC] = potential.f_form == "quintic"
@@ -80,7 +81,11 @@ def kernel_parameters(
     ip[kernels.I_MAX_RELATION_NEIGHBOURS] = potential.max_relation_neighbours
     ip[kernels.I_FORWARD_ONLY] = speed_policy == "flyable"
     ip[kernels.I_HAS_BOUNDS] = speed_policy == "flyable"
-    return fp, ip
+    relations = potential.collision_form == "relations"
+    masks, levels, offsets = kernels.relation_tables(
+        potential.max_relation_neighbours if relations else 0
+    )
+    return fp, np.concatenate([ip, offsets, masks, levels])
 
 
 @dataclass(frozen=True)
