@@ -58,7 +58,7 @@ VARIANTS = [
         ["cubic", "quintic"],
         ["paper", "smooth"],
         ["paper", "flyable"],
-    )  # fmt: skip
+    )
     for ids in [
         [form, "sensing" if sensing else "global", f_form, workspace + "-ws", policy + "-policy"]
     ]
