@@ -74,15 +74,17 @@ def test_radius_limited_lists_plan_as_the_dense_evaluation(f_form, workspace, po
     _assert_close(planner.plan(limited.from_tracks(state, tracks)), planner.plan(every))
 
 
-@pytest.mark.parametrize("path", ["truth", "tracks"])
+@pytest.mark.parametrize("path", ["truth", "truth-copy", "tracks"])
 def test_lists_hold_exactly_the_tracks_within_the_radius(path: str) -> None:
     rng = np.random.default_rng(5)
     state, radius, goal, goal_att = _fleet(rng, 200, 1.0)
     reach = 0.2
     builder = ObservationBuilder(radius, goal, goal_att, None, reach)
     tracks = TrackTable.from_truth(state, radius)
-    if path == "truth":
+    if path == "truth":  # own state is the truth: one k-d tree
         obs = builder.from_truth(state, state, radius)
+    elif path == "truth-copy":  # two k-d trees
+        obs = builder.from_truth(state.copy(), state, radius)
     else:
         obs = builder.from_tracks(state, tracks)
     gap = np.linalg.norm(state.position_m[:, None, :] - state.position_m[None, :, :], axis=2)

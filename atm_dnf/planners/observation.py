@@ -329,15 +329,21 @@ def _pairs_within(
     if receivers.size == 0 or senders.size == 0:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty
-    tree_r = cKDTree(own_position_m[receivers])
-    tree_s = cKDTree(sender_position_m[senders])
-    found = tree_r.sparse_distance_matrix(tree_s, radius_m, output_type="ndarray")
-    rows = receivers[found["i"]].astype(np.int64)
-    cols = senders[found["j"]].astype(np.int64)
-    keep = rows != cols
-    rows, cols = rows[keep], cols[keep]
-    order = np.lexsort((cols, rows))
-    return rows[order], cols[order]
+    n_all = max(own_position_m.shape[0], sender_position_m.shape[0])
+    if own_position_m is sender_position_m:  # one k-d tree: every pair found once
+        pairs = cKDTree(sender_position_m[senders]).query_pairs(radius_m, output_type="ndarray")
+        a, b = senders[pairs[:, 0]], senders[pairs[:, 1]]
+        rows, cols = np.concatenate([a, b]), np.concatenate([b, a])
+        keep = receiving[rows]
+    else:
+        tree_r = cKDTree(own_position_m[receivers])
+        tree_s = cKDTree(sender_position_m[senders])
+        found = tree_r.sparse_distance_matrix(tree_s, radius_m, output_type="ndarray")
+        rows, cols = receivers[found["i"]], senders[found["j"]]
+        keep = rows != cols
+    key = rows[keep].astype(np.int64) * n_all + cols[keep]
+    key.sort()  # by receiver, then by sender
+    return key // n_all, key % n_all
 
 
 @dataclass(frozen=True)
