@@ -33,8 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
 
@@ -45,6 +44,7 @@ from atm_dnf.run.simulation import initial_fleet_state
 from atm_dnf.scenario.model import Scenario
 from benchmarks.scenes import sphere_swap
 
+ROOT = Path(__file__).resolve().parent.parent
 PLAN_SIZES = (4, 16, 64, 256, 1000)
 SCALING_SIZES = (1000, 10000)
 
