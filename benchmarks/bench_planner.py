@@ -1,5 +1,6 @@
 """Planner benchmarks (figures quoted in README.md), CPU time, ratios from one run.
 
+0. The seed scenario (Section V, 20 s simulated at 1 kHz, planner every step): CPU time.
 1. ``plan()`` per call, compiled kernels against the numpy oracle
    (:class:`~atm_dnf.planners.dnf.oracle.OracleDNFPlanner`) on the same
    Observation, N = 4, 16, 64, 256, 1,000 (sphere of agents swapping to the
@@ -72,6 +73,18 @@ def observation(scenario: Scenario, planner: DNFPlanner) -> Observation:
     goal_att = np.array([a.goal_attitude_rad for a in scenario.agents])
     builder = ObservationBuilder(radius, goal, goal_att, None, planner.neighbour_radius_m)
     return builder.from_truth(state, state, radius)
+
+
+def seed_run_cpu_s() -> float:
+    """CPU time of the seed scenario (Section V, 20 s at 1 kHz, planner every step) [s]."""
+    from atm_dnf.paths import scenarios_dir
+    from atm_dnf.run.simulation import Simulation
+    from atm_dnf.scenario.loader import load_scenario
+
+    sim = Simulation(load_scenario(scenarios_dir() / "seed_4agents.toml"))
+    start = time.process_time()
+    sim.run()
+    return time.process_time() - start
 
 
 def plan_table(quick: bool) -> dict[str, dict[str, float]]:
@@ -216,6 +229,8 @@ def main() -> None:
             f"| {n} | {row['compiled_us']:,.1f} us | {row['oracle_us']:,.0f} us "
             f"| {row['speedup']:.1f} x |"
         )
+    figures["seed_run_cpu_s"] = seed_run_cpu_s()
+    print(f"seed_4agents, 20 s at 1 kHz: {figures['seed_run_cpu_s']:.2f} s CPU")
     figures.update(compile_cost())
     print(
         f"compile: fresh cache {figures['compile_fresh_cache_s']:.2f} s "

@@ -197,3 +197,45 @@ def test_mvp_head_on_both_turn_the_same_way() -> None:
     az_rate = out.omega_radps[:, 2]
     assert np.all(np.abs(az_rate) > 0.0)
     assert np.sign(az_rate[0]) == np.sign(az_rate[1])
+
+
+# compiled baselines against their numpy oracle: u relative, omega relative above 1 rad/s
+ORACLE_TOL = 1e-12
+N_ORACLE = 1000
+
+
+@pytest.mark.parametrize("policy", ["paper", "flyable"])
+@pytest.mark.parametrize("variant", ["none", "mvp", "mvp-vertical-zones"])
+def test_compiled_baselines_agree_with_the_numpy_oracle(policy: str, variant: str) -> None:
+    rng = np.random.default_rng(11)
+    state, goal, goal_att, radius = _fleet(rng, N_ORACLE)
+    state.speed_mps[::13] = 0.0  # at rest: cruise speed
+    goal[::17] = state.position_m[::17] + rng.normal(0, 0.01, size=goal[::17].shape)  # at goal
+    state.position_m[1::29, 2] = state.position_m[0::29, 2][: len(state.position_m[1::29])]
+    settings = BaselineSettings(1.0, policy, (2.0, 1.5, 0.7), 0.5, 4.0)
+    if variant == "none":
+        planner: StraightToGoal | ModifiedVoltagePotential = StraightToGoal(settings)
+    elif variant == "mvp":
+        planner = ModifiedVoltagePotential(settings, MVP_DEFAULTS)
+    else:
+        zones = dataclasses.replace(
+            MVP_DEFAULTS, vertical=True, rpz_m=0.08, hpz_m=0.02, lookahead_s=2.0
+        )
+        planner = ModifiedVoltagePotential(settings, zones)
+    tracks = TrackTable.from_truth(state, radius)
+    valid = tracks.valid & (rng.random(tracks.valid.shape) > 0.1)
+    envelope_lo = np.where(rng.random(N_ORACLE) < 0.5, 0.35, np.nan)
+    obs = dataclasses.replace(
+        build_observations(state, radius, goal, goal_att, dataclasses.replace(tracks, valid=valid)),
+        min_speed_mps=envelope_lo,
+        max_speed_mps=np.full(N_ORACLE, 0.5),
+    )
+    got, expected = planner.plan(obs), planner.oracle_plan(obs)
+    assert np.all(np.abs(got.u_mps - expected.u_mps) <= ORACLE_TOL * np.abs(expected.u_mps))
+    scale = np.maximum(np.abs(expected.omega_radps), 1.0)
+    assert np.all(np.abs(got.omega_radps - expected.omega_radps) <= ORACLE_TOL * scale)
+    if variant != "none":
+        resolved = np.linalg.norm(
+            mvp_resolution(obs, state.speed_mps[:, None] * 0.0, planner.mvp), axis=1
+        )  # type: ignore[union-attr]
+        assert np.count_nonzero(resolved) > 0

@@ -28,6 +28,12 @@ from tests.dnf_cases import default_gains, potential_params
 # divided by the step and amplified where the gradient is ill-conditioned); the
 # reference is extrapolated from steps of 1e-5 and 5e-6 radii. Measured worst: 1.2e-8.
 RATE_TOL = 1e-7
+# With a sensing radius the neighbours beyond it are held still and do not size the
+# step, so an agent whose neighbours are all beyond it steps 1e-6 radii along its own
+# motion (before, the unrelated speed of a far neighbour shrank its step): a truncation
+# error O((1e-6 radii x curvature)^2). Measured worst 1.43e-7 (product-sensing, an
+# agent at 0.024 radii/s whose reference turns at 30 rad/s).
+RATE_TOL_SENSING = 2e-7
 REFERENCE_STEP = 1e-5  # [workspace radii]
 # Rows where the reference itself is not determined (its two steps disagree by more
 # than this: a kink of f at G = X or of the smoothing at rho = eps within the step)
@@ -135,7 +141,8 @@ def test_reference_rate_matches_an_independent_finite_difference(
     compared = (spread < REFERENCE_SPREAD) & ~contact_coarse & ~contact_fine & ~out.contact
     assert compared.sum() >= MIN_COMPARED
     err = np.max(np.abs(out.reference_rate - reference) / scale, axis=1)
-    assert np.max(err[compared]) <= RATE_TOL
+    tol = RATE_TOL if params.sensing_radius is None else RATE_TOL_SENSING
+    assert np.max(err[compared]) <= tol
 
 
 @pytest.mark.parametrize("form", ["product", "relations"])

@@ -54,6 +54,9 @@ and keeps it until a "resume navigation" rule (with memory of the conflict
 pairs) sends the aircraft back to its route; here the resolution lasts
 exactly as long as the direct route to the goal is in conflict.
 
+The planners run the compiled kernels of :mod:`atm_dnf.planners.baseline_kernels`; the
+numpy functions below are their test oracle (``oracle_plan``).
+
 Where BlueSky would divide by zero (both aircraft level, equal altitudes:
 its vertical rule moves both the same way) the vertical push is directed away
 from the intruder; time to closest approach is floored at 1e-6 s.
@@ -65,6 +68,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from atm_dnf.planners import baseline_kernels as bk
 from atm_dnf.planners.observation import Observation, PlanOutput
 from atm_dnf.scenario.model import PlannerParams, Scenario
 from atm_dnf.state import AZIMUTH, BANK, ELEVATION, FloatArray, forward_unit_vector, wrap_angle
@@ -75,8 +79,8 @@ G_MPS2 = 9.80665
 APPROACH_LEAD = 0.5
 """[-] aim point behind the goal, as a fraction of the distance (arrive along the goal heading)."""
 
-_TCPA_FLOOR_S = 1e-6  # [s] keeps MVP's 1/|t_cpa| finite during an intrusion
-_HEAD_ON_FRACTION = 1e-3  # BlueSky's 10 m head-on floor relative to its 5 NM zone
+_TCPA_FLOOR_S = bk.TCPA_FLOOR_S  # [s] keeps MVP's 1/|t_cpa| finite during an intrusion
+_HEAD_ON_FRACTION = bk.HEAD_ON_FRACTION  # BlueSky's head-on floor relative to its zone
 
 
 @dataclass(frozen=True)
@@ -193,6 +197,52 @@ def track_direction(
     return omega
 
 
+def baseline_parameters(settings: BaselineSettings, mvp: MVPSettings | None) -> FloatArray:
+    """The parameter array ``bp`` of :func:`atm_dnf.planners.baseline_kernels.baseline_kernel`.
+
+    ``mvp`` None: the "none" resolver.
+    """
+    bp = np.zeros(bk.N_BASELINE_PARAMS)
+    bp[bk.B_K_PHI1], bp[bk.B_K_PHI2], bp[bk.B_K_PHI3] = settings.k_phi
+    bp[bk.B_CRUISE] = settings.cruise_speed_mps
+    bp[bk.B_APPROACH_GAIN] = settings.approach_gain_hz
+    bp[bk.B_FLYABLE] = settings.speed_policy == "flyable"
+    bp[bk.B_LEAD] = APPROACH_LEAD
+    bp[bk.B_G] = G_MPS2
+    if mvp is not None:
+        bp[bk.B_MVP] = 1.0
+        bp[bk.B_LOOKAHEAD] = mvp.lookahead_s
+        bp[bk.B_RESOLUTION_FACTOR] = mvp.resolution_factor
+        bp[bk.B_RPZ] = np.nan if mvp.rpz_m is None else mvp.rpz_m
+        bp[bk.B_HPZ] = np.nan if mvp.hpz_m is None else mvp.hpz_m
+        bp[bk.B_VERTICAL] = mvp.vertical
+    return bp
+
+
+def _compiled(obs: Observation, bp: FloatArray) -> PlanOutput:
+    m = obs.n_agents
+    u = np.empty(m)
+    omega = np.empty((m, 3))
+    bk.baseline_kernel(
+        obs.position_m,
+        obs.orientation_rad,
+        obs.speed_mps,
+        obs.radius_m,
+        obs.goal_m,
+        obs.goal_attitude_rad,
+        obs.nbr_indptr,
+        obs.nbr_position_m,
+        obs.nbr_radius_m,
+        obs.nbr_velocity_mps,
+        obs.min_speed_mps,
+        obs.max_speed_mps,
+        bp,
+        u,
+        omega,
+    )
+    return _output(u, omega)
+
+
 def _output(u: FloatArray, omega: FloatArray) -> PlanOutput:
     m = u.shape[0]
     return PlanOutput(
@@ -216,7 +266,11 @@ class StraightToGoal:
         return 0.0
 
     def plan(self, obs: Observation) -> PlanOutput:
-        """Commands of the M agents of ``obs`` (row i from row i only)."""
+        """Commands of the M agents of ``obs`` (row i from row i only), compiled."""
+        return _compiled(obs, baseline_parameters(self.settings, None))
+
+    def oracle_plan(self, obs: Observation) -> PlanOutput:
+        """The same commands from the numpy functions of this module (the test oracle)."""
         u = own_speed(obs, self.settings)
         to_goal = goal_direction(obs, approach_radius_m(obs))
         omega = track_direction(obs, to_goal, u, self.settings.k_phi)
@@ -367,7 +421,11 @@ class ModifiedVoltagePotential:
         return None
 
     def plan(self, obs: Observation) -> PlanOutput:
-        """Commands of the M agents of ``obs`` (row i from row i only)."""
+        """Commands of the M agents of ``obs`` (row i from row i only), compiled."""
+        return _compiled(obs, baseline_parameters(self.settings, self.mvp))
+
+    def oracle_plan(self, obs: Observation) -> PlanOutput:
+        """The same commands from the numpy functions of this module (the test oracle)."""
         u = own_speed(obs, self.settings)
         to_goal = goal_direction(obs, approach_radius_m(obs))
         nominal = np.abs(u)[:, None] * to_goal

@@ -90,7 +90,7 @@ def summarise_agents(
     if len(t_s) == 0:
         return pd.DataFrame({"agent": ids})
     pos_err = np.linalg.norm(position_m - goal[None], axis=2)  # (T, N)
-    el_err = orientation_rad[:, :, 1] - goal_att[None, :, 0]
+    el_err = wrap_angle(orientation_rad[:, :, 1] - goal_att[None, :, 0])
     az_err = wrap_angle(orientation_rad[:, :, 2] - goal_att[None, :, 1])
     within = (
         (pos_err <= tolerances.radius_m[None, :])

@@ -21,10 +21,10 @@ the observation): the smoothed reference angle is evaluated at the positions
 one small time step h ahead of and behind the present along the current flow
 (own velocity u_i J_i, neighbour velocities from their tracks), with sgn(p_i)
 frozen, and differenced centrally: error O(h^2) with h chosen so that the
-largest displacement is 1e-6 workspace radii. With a sensing radius d_s the
-largest displacement is taken over the neighbours closer than d_s + 5e-5
-(those that can change Phi_i within the step), so that tracks farther away
-leave the command unchanged to the bit.
+largest displacement is 1e-6 workspace radii. With a sensing radius d_s only
+the neighbours closer than d_s + 5e-5 move along their velocities (the others
+cannot change Phi_i within the step: beyond d_s, b_ij = 1 with every derivative
+0), so that tracks farther away leave the command unchanged to the bit.
 
 Guard for P_i -> 0 (the paper's Remark): |u_i| is bounded by ``u_bound``
 workspace radii per second; each activation is reported in ``guard_active``.
@@ -300,15 +300,16 @@ def _reference_rate(
         Neighbour velocities (0 in invalid slots) [radii/s].
     """
     v_own = u[:, None] * own_dir
-    # max(|v_own|, max_j |v_j|); sqrt is monotone, so one sqrt of the largest square.
-    # With a sensing radius only neighbours that can change Phi_i count (closer than
-    # d_s + STEP_SPEED_MARGIN), so that tracks beyond it change nothing at all.
-    v_sq = np.add.reduce(v_nbr * v_nbr, axis=2)
+    # With a sensing radius, neighbours farther than d_s + STEP_SPEED_MARGIN cannot change
+    # Phi_i within the step (b_ij = 1 and every derivative 0): they are held still, so that
+    # tracks beyond it change nothing at all.
     if potential.sensing_radius is not None:
         gap = x.q[:, None, :] - x.q_nbr
         reach = potential.sensing_radius + STEP_SPEED_MARGIN
-        v_sq = np.where(np.add.reduce(gap * gap, axis=2) < reach * reach, v_sq, 0.0)
-    nbr_sq = np.maximum.reduce(v_sq, axis=1, initial=0.0)
+        near = np.add.reduce(gap * gap, axis=2) < reach * reach
+        v_nbr = np.where(near[:, :, None], v_nbr, 0.0)
+    # max(|v_own|, max_j |v_j|); sqrt is monotone, so one sqrt of the largest square
+    nbr_sq = np.maximum.reduce(np.add.reduce(v_nbr * v_nbr, axis=2), axis=1, initial=0.0)
     speed = np.sqrt(np.maximum(np.add.reduce(v_own * v_own, axis=1), nbr_sq))
     moving = speed > 0.0
     all_moving = np.count_nonzero(moving) == moving.size

@@ -80,7 +80,7 @@ D_HAT_AZ = 10
 N_DIAGNOSTICS = 11
 
 FD_DISPLACEMENT = 1e-6  # [workspace radii] largest displacement of the d/dt phi_nh difference
-STEP_SPEED_MARGIN = 5e-5  # [workspace radii] neighbours closer than d_s + this size the step
+STEP_SPEED_MARGIN = 5e-5  # [workspace radii] neighbours closer than d_s + this move in the step
 P_FLOOR = 1e-12  # |P_i| below this is treated as this, sign kept
 TINY = 1e-300  # floor of N_i inside its logarithm
 LOG2 = math.log(2.0)
@@ -352,7 +352,7 @@ def agent_potential(
         beta = 0.0
         for c in range(3):
             qj = nbr_q[ent, c] * scale
-            if shift != 0.0:
+            if shift != 0.0 and work[6, e] != 0.0:  # moves along its track in the step
                 qj = qj + shift * (nbr_v[ent, c] * scale)
             d = qi[c] - qj
             work[3 + c, e] = d
@@ -472,8 +472,9 @@ def agent_potential(
 def make_scratch(indptr: np.ndarray, ip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scratch buffers for the longest neighbour list of ``indptr``.
 
-    Returns ``(work, sel, rel)``: ``work`` (6, L) holds b_ij, db_ij/dbeta_ij,
-    d log G_i / d beta_ij and q_i - q_j (three rows) of each listed neighbour;
+    Returns ``(work, sel, rel)``: ``work`` (7, L) holds b_ij, db_ij/dbeta_ij,
+    d log G_i / d beta_ij, q_i - q_j (three rows) and whether the neighbour
+    moves in the d/dt phi_nh difference (1.0 or 0.0) of each listed neighbour;
     ``sel`` (m,) and ``rel`` (3, 2^m - 1) serve the relations form.
     """
     longest = 0
@@ -481,7 +482,7 @@ def make_scratch(indptr: np.ndarray, ip: np.ndarray) -> tuple[np.ndarray, np.nda
         longest = max(longest, indptr[i + 1] - indptr[i])
     m = ip[I_MAX_RELATION_NEIGHBOURS] if ip[I_RELATIONS] == 1 else 0
     return (
-        np.empty((6, longest)),
+        np.empty((7, longest)),
         np.empty(max(m, 1), dtype=np.int64),
         np.empty((3, max((1 << m) - 1, 1))),
     )
@@ -637,14 +638,18 @@ def plan_kernel(
         v_sq = 0.0
         for c in range(3):
             v_sq += (u_flown * own_dir[c]) ** 2
-        nbr_sq = 0.0  # the fastest neighbour that can change Phi_i within the step
+        # the neighbours that can change Phi_i within the step move; the fastest sizes it
+        nbr_sq = 0.0
         reach = fp[F_SENSING] + STEP_SPEED_MARGIN
+        work = scratch[0]
         for ent in range(indptr[i], indptr[i + 1]):
+            work[6, ent - indptr[i]] = 1.0
             if fp[F_SENSING] > 0.0:
                 gap_sq = 0.0
                 for c in range(3):
                     gap_sq += (qi[c] - nbr_q[ent, c] * scale) ** 2
                 if gap_sq >= reach * reach:
+                    work[6, ent - indptr[i]] = 0.0
                     continue
             w_sq = 0.0
             for c in range(3):
