@@ -234,20 +234,29 @@ from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.loader import load_scenario
 sc = load_scenario(scenarios_dir() / sys.argv[1])
 sim = dataclasses.replace(sc.simulation, duration_s=0.02, log_hz=sc.simulation.physics_hz)
-r = Simulation(dataclasses.replace(sc, simulation=sim)).run()
+planner = dataclasses.replace(sc.planner, resolver=sys.argv[2])
+r = Simulation(dataclasses.replace(sc, simulation=sim, planner=planner)).run()
 print(json.dumps({"status": r.status, "position": r.position_m.tolist(), "u": r.u_mps.tolist()}))
 """
 NO_JIT_TOL = 1e-9  # [m], [m/s]: compiled and interpreted arithmetic may differ in the last bits
 
 
-@pytest.mark.parametrize("scenario", ["seed_4agents.toml", "relations_3agents.toml"])
-def test_everything_runs_with_numba_jit_disabled(scenario: str) -> None:
+@pytest.mark.parametrize(
+    ("scenario", "resolver"),
+    [
+        ("seed_4agents.toml", "dnf"),
+        ("relations_3agents.toml", "dnf"),
+        ("headon_2agents.toml", "mvp"),
+        ("headon_2agents.toml", "none"),
+    ],
+)
+def test_everything_runs_with_numba_jit_disabled(scenario: str, resolver: str) -> None:
     root = Path(__file__).resolve().parent.parent
     runs = {}
     for disabled in ("1", "0"):
         env = {**os.environ, "NUMBA_DISABLE_JIT": disabled}
         done = subprocess.run(
-            [sys.executable, "-c", _SHORT_RUN, scenario],
+            [sys.executable, "-c", _SHORT_RUN, scenario, resolver],
             capture_output=True,
             text=True,
             env=env,
