@@ -18,9 +18,11 @@ from atm_dnf.planners.baselines import (
     mvp_resolution,
 )
 from atm_dnf.planners.observation import Observation, build_observations
+from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import FleetState
 from atm_dnf.surveillance.tracks import TrackTable
 
+MVP_DEFAULTS = MVPSettings.from_params(PlannerParams())
 BATCH_TOL = 1e-12  # [-] batch vs alone, permutation (relative to the command scale)
 MVP_TOL = 1e-12  # [m/s] hand-computed MVP resolution
 
@@ -59,8 +61,10 @@ def _planners(world_radius_m: float = 1.0) -> list[StraightToGoal | ModifiedVolt
     settings = BaselineSettings(world_radius_m, "paper", (2.0, 2.0, 2.0), 0.5, 4.0)
     return [
         StraightToGoal(settings),
-        ModifiedVoltagePotential(settings, MVPSettings()),
-        ModifiedVoltagePotential(settings, MVPSettings(vertical=True, lookahead_s=3.0)),
+        ModifiedVoltagePotential(settings, MVP_DEFAULTS),
+        ModifiedVoltagePotential(
+            settings, dataclasses.replace(MVP_DEFAULTS, vertical=True, lookahead_s=3.0)
+        ),
     ]
 
 
@@ -152,11 +156,11 @@ def test_mvp_resolution_matches_hand_computation() -> None:
         radius_m=np.array([2.5]),
         goal_m=np.array([[100.0, 0.0, 0.0]]),
         goal_attitude_rad=np.zeros((1, 2)),
-        nbr_position_m=np.array([[[10.0, 3.0, 0.0]]]),
-        nbr_orientation_rad=np.array([[[0.0, 0.0, math.pi]]]),
-        nbr_speed_mps=np.array([[1.0]]),
-        nbr_radius_m=np.array([[2.5]]),
-        nbr_valid=np.array([[True]]),
+        nbr_indptr=np.array([0, 1]),
+        nbr_track=np.array([1]),
+        nbr_position_m=np.array([[10.0, 3.0, 0.0]]),
+        nbr_velocity_mps=np.array([[math.cos(math.pi), math.sin(math.pi), 0.0]]),
+        nbr_radius_m=np.array([2.5]),
         min_speed_mps=np.array([np.nan]),
         max_speed_mps=np.array([np.nan]),
     )
@@ -167,13 +171,15 @@ def test_mvp_resolution_matches_hand_computation() -> None:
     push = (r_res / erratum - 3.0) / (5.0 * 3.0)
     expected = np.array([0.0, -push * 3.0, 0.0])  # own moves west, away from the intruder
     v_own = np.array([[1.0, 0.0, 0.0]])
-    got = mvp_resolution(obs, v_own, MVPSettings())[0]
+    got = mvp_resolution(obs, v_own, MVP_DEFAULTS)[0]
     assert np.max(np.abs(got - expected)) <= MVP_TOL
     # beyond the look-ahead there is no conflict, hence no resolution
-    assert np.all(mvp_resolution(obs, v_own, MVPSettings(lookahead_s=1.0)) == 0.0)
+    assert np.all(
+        mvp_resolution(obs, v_own, dataclasses.replace(MVP_DEFAULTS, lookahead_s=1.0)) == 0.0
+    )
     # intruder 20 m above with the default half-height 5 m: no conflict
-    high = dataclasses.replace(obs, nbr_position_m=np.array([[[10.0, 3.0, -20.0]]]))
-    assert np.all(mvp_resolution(high, v_own, MVPSettings()) == 0.0)
+    high = dataclasses.replace(obs, nbr_position_m=np.array([[10.0, 3.0, -20.0]]))
+    assert np.all(mvp_resolution(high, v_own, MVP_DEFAULTS) == 0.0)
 
 
 def test_mvp_head_on_both_turn_the_same_way() -> None:
@@ -191,3 +197,45 @@ def test_mvp_head_on_both_turn_the_same_way() -> None:
     az_rate = out.omega_radps[:, 2]
     assert np.all(np.abs(az_rate) > 0.0)
     assert np.sign(az_rate[0]) == np.sign(az_rate[1])
+
+
+# compiled baselines against their numpy oracle: u relative, omega relative above 1 rad/s
+ORACLE_TOL = 1e-12
+N_ORACLE = 1000
+
+
+@pytest.mark.parametrize("policy", ["paper", "flyable"])
+@pytest.mark.parametrize("variant", ["none", "mvp", "mvp-vertical-zones"])
+def test_compiled_baselines_agree_with_the_numpy_oracle(policy: str, variant: str) -> None:
+    rng = np.random.default_rng(11)
+    state, goal, goal_att, radius = _fleet(rng, N_ORACLE)
+    state.speed_mps[::13] = 0.0  # at rest: cruise speed
+    goal[::17] = state.position_m[::17] + rng.normal(0, 0.01, size=goal[::17].shape)  # at goal
+    state.position_m[1::29, 2] = state.position_m[0::29, 2][: len(state.position_m[1::29])]
+    settings = BaselineSettings(1.0, policy, (2.0, 1.5, 0.7), 0.5, 4.0)
+    if variant == "none":
+        planner: StraightToGoal | ModifiedVoltagePotential = StraightToGoal(settings)
+    elif variant == "mvp":
+        planner = ModifiedVoltagePotential(settings, MVP_DEFAULTS)
+    else:
+        zones = dataclasses.replace(
+            MVP_DEFAULTS, vertical=True, rpz_m=0.08, hpz_m=0.02, lookahead_s=2.0
+        )
+        planner = ModifiedVoltagePotential(settings, zones)
+    tracks = TrackTable.from_truth(state, radius)
+    valid = tracks.valid & (rng.random(tracks.valid.shape) > 0.1)
+    envelope_lo = np.where(rng.random(N_ORACLE) < 0.5, 0.35, np.nan)
+    obs = dataclasses.replace(
+        build_observations(state, radius, goal, goal_att, dataclasses.replace(tracks, valid=valid)),
+        min_speed_mps=envelope_lo,
+        max_speed_mps=np.full(N_ORACLE, 0.5),
+    )
+    got, expected = planner.plan(obs), planner.oracle_plan(obs)
+    assert np.all(np.abs(got.u_mps - expected.u_mps) <= ORACLE_TOL * np.abs(expected.u_mps))
+    scale = np.maximum(np.abs(expected.omega_radps), 1.0)
+    assert np.all(np.abs(got.omega_radps - expected.omega_radps) <= ORACLE_TOL * scale)
+    if variant != "none":
+        resolved = np.linalg.norm(
+            mvp_resolution(obs, state.speed_mps[:, None] * 0.0, planner.mvp), axis=1
+        )  # type: ignore[union-attr]
+        assert np.count_nonzero(resolved) > 0

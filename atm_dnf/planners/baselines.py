@@ -54,6 +54,9 @@ and keeps it until a "resume navigation" rule (with memory of the conflict
 pairs) sends the aircraft back to its route; here the resolution lasts
 exactly as long as the direct route to the goal is in conflict.
 
+The planners run the compiled kernels of :mod:`atm_dnf.planners.baseline_kernels`; the
+numpy functions below are their test oracle (``oracle_plan``).
+
 Where BlueSky would divide by zero (both aircraft level, equal altitudes:
 its vertical rule moves both the same way) the vertical push is directed away
 from the intruder; time to closest approach is floored at 1e-6 s.
@@ -65,6 +68,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from atm_dnf.planners import baseline_kernels as bk
 from atm_dnf.planners.observation import Observation, PlanOutput
 from atm_dnf.scenario.model import PlannerParams, Scenario
 from atm_dnf.state import AZIMUTH, BANK, ELEVATION, FloatArray, forward_unit_vector, wrap_angle
@@ -75,8 +79,8 @@ G_MPS2 = 9.80665
 APPROACH_LEAD = 0.5
 """[-] aim point behind the goal, as a fraction of the distance (arrive along the goal heading)."""
 
-_TCPA_FLOOR_S = 1e-6  # [s] keeps MVP's 1/|t_cpa| finite during an intrusion
-_HEAD_ON_FRACTION = 1e-3  # BlueSky's 10 m head-on floor relative to its 5 NM zone
+_TCPA_FLOOR_S = bk.TCPA_FLOOR_S  # [s] keeps MVP's 1/|t_cpa| finite during an intrusion
+_HEAD_ON_FRACTION = bk.HEAD_ON_FRACTION  # BlueSky's head-on floor relative to its zone
 
 
 @dataclass(frozen=True)
@@ -193,6 +197,52 @@ def track_direction(
     return omega
 
 
+def baseline_parameters(settings: BaselineSettings, mvp: MVPSettings | None) -> FloatArray:
+    """The parameter array ``bp`` of :func:`atm_dnf.planners.baseline_kernels.baseline_kernel`.
+
+    ``mvp`` None: the "none" resolver.
+    """
+    bp = np.zeros(bk.N_BASELINE_PARAMS)
+    bp[bk.B_K_PHI1], bp[bk.B_K_PHI2], bp[bk.B_K_PHI3] = settings.k_phi
+    bp[bk.B_CRUISE] = settings.cruise_speed_mps
+    bp[bk.B_APPROACH_GAIN] = settings.approach_gain_hz
+    bp[bk.B_FLYABLE] = settings.speed_policy == "flyable"
+    bp[bk.B_LEAD] = APPROACH_LEAD
+    bp[bk.B_G] = G_MPS2
+    if mvp is not None:
+        bp[bk.B_MVP] = 1.0
+        bp[bk.B_LOOKAHEAD] = mvp.lookahead_s
+        bp[bk.B_RESOLUTION_FACTOR] = mvp.resolution_factor
+        bp[bk.B_RPZ] = np.nan if mvp.rpz_m is None else mvp.rpz_m
+        bp[bk.B_HPZ] = np.nan if mvp.hpz_m is None else mvp.hpz_m
+        bp[bk.B_VERTICAL] = mvp.vertical
+    return bp
+
+
+def _compiled(obs: Observation, bp: FloatArray) -> PlanOutput:
+    m = obs.n_agents
+    u = np.empty(m)
+    omega = np.empty((m, 3))
+    bk.baseline_kernel(
+        obs.position_m,
+        obs.orientation_rad,
+        obs.speed_mps,
+        obs.radius_m,
+        obs.goal_m,
+        obs.goal_attitude_rad,
+        obs.nbr_indptr,
+        obs.nbr_position_m,
+        obs.nbr_radius_m,
+        obs.nbr_velocity_mps,
+        obs.min_speed_mps,
+        obs.max_speed_mps,
+        bp,
+        u,
+        omega,
+    )
+    return _output(u, omega)
+
+
 def _output(u: FloatArray, omega: FloatArray) -> PlanOutput:
     m = u.shape[0]
     return PlanOutput(
@@ -210,8 +260,17 @@ class StraightToGoal:
 
     settings: BaselineSettings
 
+    @property
+    def neighbour_radius_m(self) -> float | None:
+        """0: ignores traffic, so no track matters."""
+        return 0.0
+
     def plan(self, obs: Observation) -> PlanOutput:
-        """Commands of the M agents of ``obs`` (row i from row i only)."""
+        """Commands of the M agents of ``obs`` (row i from row i only), compiled."""
+        return _compiled(obs, baseline_parameters(self.settings, None))
+
+    def oracle_plan(self, obs: Observation) -> PlanOutput:
+        """The same commands from the numpy functions of this module (the test oracle)."""
         u = own_speed(obs, self.settings)
         to_goal = goal_direction(obs, approach_radius_m(obs))
         omega = track_direction(obs, to_goal, u, self.settings.k_phi)
@@ -221,6 +280,9 @@ class StraightToGoal:
 @dataclass(frozen=True)
 class MVPSettings:
     """Parameters of the Modified Voltage Potential (see the module docstring).
+
+    No defaults here: the scenario's ``[planner]`` table declares them (build
+    with :meth:`from_params`).
 
     Attributes
     ----------
@@ -234,11 +296,11 @@ class MVPSettings:
         Use MVP's vertical resolution component.
     """
 
-    lookahead_s: float = 300.0
-    resolution_factor: float = 1.05
-    rpz_m: float | None = None
-    hpz_m: float | None = None
-    vertical: bool = False
+    lookahead_s: float
+    resolution_factor: float
+    rpz_m: float | None
+    hpz_m: float | None
+    vertical: bool
 
     @staticmethod
     def from_params(p: PlannerParams) -> MVPSettings:
@@ -258,25 +320,21 @@ def mvp_resolution(obs: Observation, v_own_mps: FloatArray, mvp: MVPSettings) ->
     Parameters
     ----------
     obs : Observation
-        M agents with K neighbour slots each. Neighbour velocities are
-        ``speed * J(elevation, azimuth)`` of the received tracks; slots
-        without a valid track contribute nothing.
+        M agents with their neighbour lists (E entries in all). Neighbour
+        velocities are those of the received tracks.
     v_own_mps : ndarray, shape (M, 3)
         The own velocity the conflicts are predicted for [m/s] (the
         planner passes its nominal, goal-pointing velocity).
     mvp : MVPSettings
     """
     v_own = np.asarray(v_own_mps, dtype=float)
-    v_nbr = obs.nbr_speed_mps[:, :, None] * forward_unit_vector(
-        obs.nbr_orientation_rad[:, :, ELEVATION], obs.nbr_orientation_rad[:, :, AZIMUTH]
-    )  # (M, K, 3)
-    clearance = obs.radius_m[:, None] + np.where(obs.nbr_valid, obs.nbr_radius_m, 0.0)  # (M, K)
+    agent = obs.entry_agent()  # (E,): whose list each entry is in
+    clearance = obs.radius_m[agent] + obs.nbr_radius_m  # (E,)
     rpz = clearance if mvp.rpz_m is None else np.full_like(clearance, mvp.rpz_m)
     hpz = clearance if mvp.hpz_m is None else np.full_like(clearance, mvp.hpz_m)
-    valid = obs.nbr_valid
-    # intruder position and velocity relative to own (NED); empty slots -> zeros (masked below)
-    drel = np.where(valid[..., None], obs.nbr_position_m - obs.position_m[:, None, :], 0.0)
-    vrel = np.where(valid[..., None], v_nbr - v_own[:, None, :], 0.0)
+    # intruder position and velocity relative to own (NED), one row per list entry
+    drel = obs.nbr_position_m - obs.position_m[agent]
+    vrel = obs.nbr_velocity_mps - v_own[agent]
     # --- state-based conflict detection (horizontal CPA, vertical crossing) ---
     dist2 = np.sum(drel[..., :2] ** 2, axis=-1)
     dist = np.sqrt(dist2)
@@ -299,7 +357,7 @@ def mvp_resolution(obs: Observation, v_own_mps: FloatArray, mvp: MVPSettings) ->
     t_out_v = np.where(moving_v, np.maximum(t_a, t_b), np.where(overlap, np.inf, -np.inf))
     t_in = np.maximum(t_in_h, t_in_v)
     t_out = np.minimum(t_out_h, t_out_v)
-    conflict = valid & horizontal & (t_in <= t_out) & (t_out > 0.0) & (t_in < mvp.lookahead_s)
+    conflict = horizontal & (t_in <= t_out) & (t_out > 0.0) & (t_in < mvp.lookahead_s)
     # --- MVP horizontal resolution ---
     r_res = mvp.resolution_factor * rpz
     dcpa = drel[..., :2] + vrel[..., :2] * tcpa[..., None]  # (M, K, 2)
@@ -342,7 +400,10 @@ def mvp_resolution(obs: Observation, v_own_mps: FloatArray, mvp: MVPSettings) ->
     # the pushes are (north, east, up) towards the intruder's CPA position; own resolution is
     # minus their sum over its conflicts (BlueSky: dv1 -= dv_mvp), then up -> NED z (down)
     dv = np.where(conflict[..., None], dv, 0.0)
-    resolution = -np.sum(dv, axis=1)
+    m = obs.n_agents
+    resolution = np.empty((m, 3))
+    for c in range(3):  # sum over each agent's conflicts, entry by entry
+        resolution[:, c] = -np.bincount(agent, weights=dv[:, c], minlength=m)
     resolution[:, 2] = -resolution[:, 2]
     return resolution
 
@@ -354,8 +415,17 @@ class ModifiedVoltagePotential:
     settings: BaselineSettings
     mvp: MVPSettings
 
+    @property
+    def neighbour_radius_m(self) -> float | None:
+        """None: MVP's look-ahead reaches any track."""
+        return None
+
     def plan(self, obs: Observation) -> PlanOutput:
-        """Commands of the M agents of ``obs`` (row i from row i only)."""
+        """Commands of the M agents of ``obs`` (row i from row i only), compiled."""
+        return _compiled(obs, baseline_parameters(self.settings, self.mvp))
+
+    def oracle_plan(self, obs: Observation) -> PlanOutput:
+        """The same commands from the numpy functions of this module (the test oracle)."""
         u = own_speed(obs, self.settings)
         to_goal = goal_direction(obs, approach_radius_m(obs))
         nominal = np.abs(u)[:, None] * to_goal

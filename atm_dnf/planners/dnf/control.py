@@ -1,4 +1,7 @@
-"""The control law (3)-(5) of the paper, vectorised over a batch of agents.
+"""The control law (3)-(5) of the paper, vectorised over a batch of agents (numpy oracle).
+
+The planner runs the compiled kernels of :mod:`atm_dnf.planners.dnf.kernels`;
+this implementation is kept as their test oracle (``tests/test_dnf_kernels.py``).
 
 Given an agent's own state, its own goal and its neighbours' tracks (all
 normalised by the workspace radius), :func:`dnf_commands` returns
@@ -18,7 +21,10 @@ the observation): the smoothed reference angle is evaluated at the positions
 one small time step h ahead of and behind the present along the current flow
 (own velocity u_i J_i, neighbour velocities from their tracks), with sgn(p_i)
 frozen, and differenced centrally: error O(h^2) with h chosen so that the
-largest displacement is 1e-6 workspace radii.
+largest displacement is 1e-6 workspace radii. With a sensing radius d_s only
+the neighbours closer than d_s + 5e-5 move along their velocities (the others
+cannot change Phi_i within the step: beyond d_s, b_ij = 1 with every derivative
+0), so that tracks farther away leave the command unchanged to the bit.
 
 Guard for P_i -> 0 (the paper's Remark): |u_i| is bounded by ``u_bound``
 workspace radii per second; each activation is reported in ``guard_active``.
@@ -36,22 +42,40 @@ from atm_dnf.planners.dnf.potential import (
     potential_context,
     potential_terms,
 )
+from atm_dnf.scenario.model import PlannerParams
 from atm_dnf.state import BoolArray, FloatArray
 
 _FD_DISPLACEMENT = 1e-6  # [workspace radii] displacement of the d/dt phi_nh difference
+STEP_SPEED_MARGIN = 5e-5  # [workspace radii] beyond d_s: neighbours sizing the difference step
 _P_FLOOR = 1e-12  # |P_i| below this is treated as this, sign kept
 _TWO_PI = 2.0 * np.pi
 
 
 @dataclass(frozen=True)
 class ControlGains:
-    """Gains of (3); ``k_phi`` is (bank, elevation, azimuth)."""
+    """Gains of (3); ``k_phi`` is (bank, elevation, azimuth).
 
-    k_u: float = 1.0
-    k_z: float = 1.0
-    k_phi: tuple[float, float, float] = (2.0, 2.0, 2.0)
-    eps: float = 0.05
-    u_bound: float = 5.0  # [workspace radii / s]
+    No defaults here: the scenario's :class:`~atm_dnf.scenario.model.PlannerParams`
+    declares them (build with :meth:`from_planner_params`).
+    """
+
+    k_u: float
+    k_z: float
+    k_phi: tuple[float, float, float]
+    eps: float
+    u_bound: float  # [workspace radii / s]
+
+    @staticmethod
+    def from_planner_params(params: PlannerParams) -> ControlGains:
+        """The gains of the scenario's ``[planner]`` table."""
+        k1, k2, k3 = params.k_phi
+        return ControlGains(
+            k_u=params.k_u,
+            k_z=params.k_z,
+            k_phi=(float(k1), float(k2), float(k3)),
+            eps=params.eps,
+            u_bound=params.u_bound,
+        )
 
 
 @dataclass(frozen=True)
@@ -276,6 +300,14 @@ def _reference_rate(
         Neighbour velocities (0 in invalid slots) [radii/s].
     """
     v_own = u[:, None] * own_dir
+    # With a sensing radius, neighbours farther than d_s + STEP_SPEED_MARGIN cannot change
+    # Phi_i within the step (b_ij = 1 and every derivative 0): they are held still, so that
+    # tracks beyond it change nothing at all.
+    if potential.sensing_radius is not None:
+        gap = x.q[:, None, :] - x.q_nbr
+        reach = potential.sensing_radius + STEP_SPEED_MARGIN
+        near = np.add.reduce(gap * gap, axis=2) < reach * reach
+        v_nbr = np.where(near[:, :, None], v_nbr, 0.0)
     # max(|v_own|, max_j |v_j|); sqrt is monotone, so one sqrt of the largest square
     nbr_sq = np.maximum.reduce(np.add.reduce(v_nbr * v_nbr, axis=2), axis=1, initial=0.0)
     speed = np.sqrt(np.maximum(np.add.reduce(v_own * v_own, axis=1), nbr_sq))
