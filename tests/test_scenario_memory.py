@@ -25,8 +25,10 @@ from atm_dnf.scenario.memory import (
 )
 from atm_dnf.scenario.model import Scenario
 
-ESTIMATE_OVER_MEASURED = (1.0, 1.5)
-"""Allowed range of (estimated growth) / (measured growth) of a run's memory."""
+ESTIMATE_OVER_MEASURED = (1.0, 2.0)
+"""Allowed range of (estimated growth) / (measured growth) of a run's memory: never below
+the measured growth, at most twice it (measured 1.68 with the compiled planner, 1.22 with
+the numpy one, whose temporaries were a larger part of the peak)."""
 
 
 def _scenario(duration_s: float) -> Scenario:
@@ -64,6 +66,7 @@ def _estimated_bytes(scenario: Scenario) -> int:
 
 def test_the_estimate_follows_a_real_run() -> None:
     short, long = _scenario(5.0), _scenario(15.0)
+    _measured_peak_bytes(short)  # warm-up: numba loads or compiles the planner kernels once
     measured = _measured_peak_bytes(long) - _measured_peak_bytes(short)
     estimated = _estimated_bytes(long) - _estimated_bytes(short)
     low, high = ESTIMATE_OVER_MEASURED

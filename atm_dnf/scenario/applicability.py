@@ -24,7 +24,6 @@ from atm_dnf.scenario.model import (
     PlannerParams,
     SimulationSettings,
     SurveillanceSettings,
-    World,
 )
 
 
@@ -64,9 +63,9 @@ _DNF_ONLY = (
 )  # fmt: skip
 
 USED_ONLY_WITH: dict[tuple[type, str], tuple[tuple[Setting, ...], ...]] = {
-    # the geodetic origin places the NED frame on the Earth: JSBSim and MAVLink's lat/lon
-    **{(World, name): ((JSBSIM,), (MAVLINK,)) for name in ("origin_lat_deg", "origin_lon_deg")},
-    (World, "origin_alt_m"): ((JSBSIM,), (MAVLINK,)),
+    # The geodetic origin is read by every kind: it places the NED frame on the Earth for
+    # JSBSim and MAVLink's lat/lon, and for the geodetic columns of states.csv and the KML,
+    # CZML and BlueSky exports of any run, so it is never an ignored setting.
     (SimulationSettings, "autopilot_hz"): ((JSBSIM,),),
     (SimulationSettings, "after_capture"): ((FLYABLE,),),
     (PlannerParams, "capture_radius_m"): ((FLYABLE,),),
