@@ -17,8 +17,8 @@ from atm_dnf.surveillance.codec import (
     merge_reports,
     position_quantisation_bound_m,
 )
+from atm_dnf.surveillance.report_store import ReportStore
 from atm_dnf.surveillance.signing import SecureMAVLink
-from atm_dnf.surveillance.trackstore import TrackStore
 
 FRAME = LocalFrame(37.62, -122.38, 3000.0)
 GEODESY_SLACK_M = 1e-6  # [m] exactness of the geodesy round trip on top of quantisation
@@ -147,7 +147,7 @@ def test_speed_beyond_field_range_is_flagged(message):
 
 def test_backwards_flight_keeps_velocity_and_body_angles():
     """The paper's law may fly backwards: speed < 0 along the body axis."""
-    store = TrackStore([1, 2], [0])
+    store = ReportStore([1, 2], [0])
     el, az, speed = 0.2, 0.7, -1.5
     j = np.array([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), -np.sin(el)])
     pos, vel, att = np.zeros((N, 3)), np.tile(speed * j, (N, 1)), np.tile([0.1, el, az], (N, 1))

@@ -7,7 +7,7 @@ from pymavlink.dialects.v20 import common
 
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.surveillance.codec import interpret
-from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
+from atm_dnf.surveillance.receiver import apply_replay_rule
 from atm_dnf.surveillance.signing import (
     BAD_SIGNATURE,
     REPLAY,
@@ -122,9 +122,7 @@ def test_shared_verifier_plus_guards_equals_decoder_per_receiver():
         msgs, rej = verifier.parse_datagram(data)
         reports, bad = interpret([msgs], FRAME)
         for r in receivers:
-            shared_ok, shared_rej = MavlinkSurveillance.receive_verified(
-                guards[r], reports[0], rej + bad[0]
-            )
+            shared_ok, shared_rej = apply_replay_rule(guards[r], reports[0], rej + bad[0])
             own_msgs, own_rej = decoders[r].parse_datagram(data)
             own_reports, own_bad = interpret([own_msgs], FRAME)
             assert [(x.system_id, x.signature) for x in shared_ok] == [

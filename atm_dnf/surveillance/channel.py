@@ -21,6 +21,8 @@ Model (all settings from :class:`atm_dnf.scenario.model.SurveillanceSettings`):
 * **Latency**: ``latency_s + jitter_s * U[0, 1)`` per link and datagram.
 * A ``link_mask[j, i] = False`` blocks the link outright (studies and the
   decentralisation tests).
+* **Intruders** (:meth:`ChannelModel.intruder_delay_s`): every listening
+  aircraft hears them after ``latency_s``, never lost, never out of range.
 
 Common random numbers: every broadcast draws the same arrays (shape (N, 3)
 noise, (N, N) uniforms) whatever the settings and whoever is active, from
@@ -121,6 +123,16 @@ class ChannelModel:
         z = self._noise_rng.standard_normal((2, self.n_agents, 3))
         s = self.settings
         return s.position_noise_m * z[0], s.velocity_noise_mps * z[1]
+
+    def intruder_delay_s(self) -> float:
+        """Delay of an intruder's datagram to every listening aircraft [s].
+
+        An intruder is a worst-case attacker with a strong transmitter: no
+        loss, no range limit, no jitter, only the channel's ``latency_s``
+        (no random draw, so the fleet's draws are the same with or without
+        intruders).
+        """
+        return float(self.settings.latency_s)
 
     def fate(self, position_m: FloatArray, sending: BoolArray, listening: BoolArray) -> LinkFate:
         """Fate of every link at one broadcast instant.

@@ -11,14 +11,15 @@ One broadcast instant (every ``physics_hz / rate_hz`` ticks):
    datagram (ATTITUDE + ADSB_VEHICLE or GLOBAL_POSITION_INT, signed if the
    scenario signs) with its own pymavlink ``MAVLink`` object (system id =
    agent index + 1);
-2. the datagram is **decoded once** (parse, CRC, signature verification,
-   geodesy) by a shared verifier that has the key but applies no timestamp
-   rule;
+2. the datagram is **decoded once** for all receivers by the one receive
+   path (:class:`atm_dnf.surveillance.receiver.Receiver`: parse, CRC,
+   signature verification, geodesy);
 3. the channel decides the fate of every link; each delivered copy is queued
    for its arrival time;
-4. at arrival, the receiver applies its own replay rule
-   (:class:`atm_dnf.surveillance.signing.ReplayGuard`) to the verified
-   packets and stores the rest in its row of the :class:`TrackStore`.
+4. at arrival, the receiver applies its own replay rule to the verified
+   packets and stores the rest in its row of the
+   :class:`~atm_dnf.surveillance.report_store.ReportStore` (counted, refusals
+   reported as events: all in the Receiver).
 
 Because verification and decoding are stateless and the replay rule is per
 receiver, this equals parsing every copy with a separate pymavlink decoder per
@@ -26,15 +27,17 @@ receiver (``decode_per_receiver=True``, kept as the reference and tested
 against the shared path).
 
 Intruders (:mod:`atm_dnf.surveillance.intruders`) transmit through the same
-receive path. Every packet transmitted is recorded for ``traffic.tlog``
-(:meth:`write_tlog`).
+channel (their delay is the channel's :meth:`~ChannelModel.intruder_delay_s`)
+and the same receive path. Every packet transmitted, and a HEARTBEAT per
+aircraft at 1 Hz that goes to no receiver, is recorded in the
+:class:`~atm_dnf.surveillance.traffic_log.TrafficLog` (``traffic.tlog``,
+:meth:`tlog_bytes`).
 """
 
 from __future__ import annotations
 
 import heapq
 import itertools
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,23 +55,15 @@ from atm_dnf.surveillance.codec import (
     Broadcaster,
     Datagram,
     Identity,
-    Report,
     StateUpdate,
-    interpret,
-    merge_reports,
     position_quantisation_bound_m,
 )
 from atm_dnf.surveillance.intruders import Intruder
-from atm_dnf.surveillance.signing import (
-    DEFAULT_EPOCH_UNIX_S,
-    REPLAY,
-    Rejection,
-    ReplayGuard,
-    SecureMAVLink,
-    key_from_passphrase,
-)
+from atm_dnf.surveillance.receiver import Decoded, Receiver
+from atm_dnf.surveillance.report_store import ReportStore
+from atm_dnf.surveillance.signing import DEFAULT_EPOCH_UNIX_S, key_from_passphrase
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, SurveillanceEvent, TrackTable
-from atm_dnf.surveillance.trackstore import TrackStore
+from atm_dnf.surveillance.traffic_log import PacketSink, TrafficLog
 
 MAX_FLEET = 199  # system ids 1..199 for the fleet; 200..255 left to other transmitters
 ARRIVAL_EPS_S = 1e-9  # [s] a copy due at t is delivered at the tick whose time is t
@@ -78,14 +73,16 @@ ARRIVAL_EPS_S = 1e-9  # [s] a copy due at t is delivered at the tick whose time 
 class _Transmission:
     """One datagram on the air, decoded once."""
 
-    datagram: Datagram
-    reports: list[Report]
-    rejections: list[Rejection]
+    decoded: Decoded
     intruder: int | None  # index into the intruder list, None for the fleet
 
     @property
+    def datagram(self) -> Datagram:
+        return self.decoded.datagram
+
+    @property
     def n_packets(self) -> int:
-        return len(self.datagram.packets)
+        return self.decoded.n_packets
 
 
 @dataclass
@@ -124,6 +121,9 @@ class MavlinkSurveillance(Surveillance):
         UNIX time of simulated t = 0 [s] (tlog time stamps, signing clock).
     max_events : int
         Events kept between two :meth:`drain_events` calls; more are counted.
+    traffic_sink : PacketSink or None
+        Also gets every packet recorded for the tlog, as it is transmitted
+        (a live stream to a ground station); cannot change the run.
     """
 
     def __init__(
@@ -139,6 +139,7 @@ class MavlinkSurveillance(Surveillance):
         decode_per_receiver: bool = False,
         epoch_unix_s: float = DEFAULT_EPOCH_UNIX_S,
         max_events: int = 10_000,
+        traffic_sink: PacketSink | None = None,
     ) -> None:
         self.settings = settings
         self.agent_ids = tuple(agent_ids)
@@ -164,6 +165,7 @@ class MavlinkSurveillance(Surveillance):
         self.decode_per_receiver = decode_per_receiver
         self.epoch_unix_s = float(epoch_unix_s)
         self.max_events = int(max_events)
+        self.traffic_sink = traffic_sink
         self.key = key_from_passphrase(settings.key_passphrase) if settings.signing else None
         self.identities = [
             Identity.for_aircraft(k + 1, name) for k, name in enumerate(self.agent_ids)
@@ -232,25 +234,26 @@ class MavlinkSurveillance(Surveillance):
             )
             for spec in s.intruders
         ]
-        self.store = TrackStore(
+        self.store = ReportStore(
             [ident.system_id for ident in self.identities], range(n), self.n_foreign
         )
-        self._verifier = SecureMAVLink(key=self.key, guard=None)
-        self._guards = [ReplayGuard() for _ in range(n)]
-        self._decoders = [SecureMAVLink(key=self.key, guard=ReplayGuard()) for _ in range(n)]
+        self.receiver = Receiver(
+            self.store,
+            self.frame,
+            self.key,
+            on_event=self._event,
+            slot_name=self._slot_name,
+            decode_per_receiver=self.decode_per_receiver,
+        )
         self._queue: list[tuple[float, int, tuple[int, ...], _Transmission]] = []
         self._seq = itertools.count()
-        self._stats = [LinkStatistics() for _ in range(n)]
-        self._delivered = np.zeros(n, dtype=np.int64)  # packets stored by the batched path
+        self._sent = np.zeros(n, dtype=np.int64)  # packets broadcast by each aircraft
         self._dropped = np.zeros(n, dtype=np.int64)  # packets lost on the way to each receiver
-        self._age_sum_s = np.zeros(n)  # [s] sum of valid track ages at the planner ticks
-        self._age_samples = np.zeros(n, dtype=np.int64)
         self._events: list[SurveillanceEvent] = []
         self._counters = _Counters()
-        self._tlog = bytearray()
+        self.traffic = TrafficLog(self.epoch_unix_s, self.traffic_sink)
         self._listening = np.ones(n, dtype=bool)
         self._last_tick: int | None = None
-        self._prev_valid = np.zeros((n, n + self.n_foreign), dtype=bool)
         self._spoof_seen: set[tuple[int, int]] = set()
         self._saturation_seen: set[int] = set()
 
@@ -278,43 +281,19 @@ class MavlinkSurveillance(Surveillance):
         """Track table at ``t_s`` [s], shape (N, N + G): dead-reckoned if configured."""
         self._deliver_until(t_s)
         s = self.settings
-        pos, orient, speed, age, valid = self.store.build(
-            t_s, dead_reckoning=s.dead_reckoning, max_age_s=s.max_age_s
+        rows = self.receiver.track_rows(
+            t_s, self._listening, dead_reckoning=s.dead_reckoning, max_age_s=s.max_age_s
         )
-        self._age_sum_s += np.where(valid, age, 0.0).sum(axis=1)
-        self._age_samples += valid.sum(axis=1)
-        expired = self._prev_valid & ~valid & self._listening[:, None]
-        if expired.any():
-            for i, j in zip(*np.nonzero(expired & self.store.has_position), strict=True):
-                self._event(
-                    t_s, int(i), "track_expired", f"track of {self._slot_name(int(i), int(j))}"
-                )
-        self._prev_valid = valid
-        return TrackTable(pos, orient, speed, self._radius_table.copy(), age, valid)
+        return TrackTable(
+            rows.position_m,
+            rows.orientation_rad,
+            rows.speed_mps,
+            self._radius_table.copy(),
+            rows.age_s,
+            rows.valid,
+        )
 
     # --- transmit ---------------------------------------------------------------------
-
-    def _record(self, t_s: float, datagram: Datagram) -> None:
-        stamp = struct.pack(">Q", round((self.epoch_unix_s + t_s) * 1e6))
-        for packet in datagram.packets:
-            self._tlog += stamp
-            self._tlog += packet
-
-    def _decode_once(
-        self, datagrams: list[Datagram], intruder: int | None, *, as_stream: bool = False
-    ) -> list[_Transmission]:
-        """Verify and decode datagrams once for all receivers. Transmitted datagrams
-        keep their packet boundaries; raw bytes (``as_stream``) go through the
-        byte-stream parser."""
-        if as_stream:
-            parsed = [self._verifier.parse_datagram(d.data) for d in datagrams]
-        else:
-            parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
-        reports, bad = interpret([p[0] for p in parsed], self.frame)
-        return [
-            _Transmission(d, reports[k], parsed[k][1] + bad[k], intruder)
-            for k, d in enumerate(datagrams)
-        ]
 
     def _broadcast(self, t_s: float, truth: FleetState) -> None:
         pos_err, vel_err = self.channel.sender_noise()
@@ -330,11 +309,7 @@ class MavlinkSurveillance(Surveillance):
             truth.velocity_mps[senders] + vel_err[senders],
             truth.orientation_rad[senders],
         )
-        transmissions = (
-            [_Transmission(d, [], [], None) for d in datagrams]
-            if self.decode_per_receiver
-            else self._decode_once(datagrams, None)
-        )
+        transmissions = [_Transmission(d, None) for d in self.receiver.decode(datagrams)]
         code = fate.code
         lost = (code == LOST) | (code == OUT_OF_RANGE) | (code == BLOCKED)  # (N, N)
         n_packets = np.zeros(len(code), dtype=np.int64)
@@ -344,8 +319,8 @@ class MavlinkSurveillance(Surveillance):
         delay_rows = fate.delay_s.tolist()
         no_jitter = self.settings.jitter_s == 0.0
         for j, tx in zip(senders.tolist(), transmissions, strict=True):
-            self._record(t_s, tx.datagram)
-            self._stats[j].sent += tx.n_packets
+            self.traffic.record(t_s, tx.datagram.packets)
+            self._sent[j] += tx.n_packets
             if tx.datagram.saturated:
                 self._counters.saturated_broadcasts += 1
                 if j not in self._saturation_seen:
@@ -368,16 +343,12 @@ class MavlinkSurveillance(Surveillance):
 
     def _transmit_intruder(self, k: int, intruder: Intruder, t_s: float, truth: FleetState) -> None:
         datagram = intruder.transmit(t_s, truth)
-        self._record(t_s, datagram)
+        self.traffic.record(t_s, datagram.packets)
         self._counters.sent_by_intruders += len(datagram.packets)
-        tx = (
-            _Transmission(datagram, [], [], k)
-            if self.decode_per_receiver
-            else self._decode_once([datagram], k)[0]
-        )
+        tx = _Transmission(self.receiver.decode([datagram])[0], k)
         listening = tuple(int(i) for i in np.flatnonzero(self._listening))
         if listening:
-            self._push(t_s + self.settings.latency_s, listening, tx)
+            self._push(t_s + self.channel.intruder_delay_s(), listening, tx)
 
     def _push(self, arrival_s: float, receivers: tuple[int, ...], tx: _Transmission) -> None:
         heapq.heappush(self._queue, (arrival_s, next(self._seq), receivers, tx))
@@ -411,7 +382,7 @@ class MavlinkSurveillance(Surveillance):
                 for r in listening:
                     self._receive(r, tx, t_s)
                 continue
-            for rr, slot, update in self._plan_group(listening, tx, t_s):
+            for rr, slot, update in self.receiver.plan_group(listening, tx.decoded, t_s):
                 if slot in senders:
                     self._flush(batch, senders)
                 batch.append((rr, slot, update))
@@ -419,132 +390,34 @@ class MavlinkSurveillance(Surveillance):
         self._flush(batch, senders)
 
     def _flush(self, batch: list[tuple[np.ndarray, int, StateUpdate]], senders: set[int]) -> None:
-        self.store.apply_fleet_batch(batch)
+        self.receiver.apply_plan(batch)
         batch.clear()
         senders.clear()
 
     def _receive(self, r: int, tx: _Transmission, t_s: float) -> None:
-        """Receiver ``r`` processes its copy of ``tx`` at time ``t_s``."""
-        if self.decode_per_receiver:
-            messages, rejections = self._decoders[r].parse_datagram(tx.datagram.data)
-            reports_b, bad = interpret([messages], self.frame)
-            reports, rejections = reports_b[0], rejections + bad[0]
-        else:
-            guard = self._guards[r] if self.key is not None else None
-            reports, rejections = self.receive_verified(guard, tx.reports, tx.rejections)
-        self._receive_filtered(r, reports, rejections, tx, t_s)
-
-    def _receive_filtered(
-        self,
-        r: int,
-        reports: list[Report],
-        rejections: list[Rejection],
-        tx: _Transmission,
-        t_s: float,
-    ) -> None:
-        """Store what receiver ``r`` accepted of ``tx``; count and report the rest."""
-        updates = merge_reports(reports, t_s)
-        accepted = len(reports)
-        for u in updates:
-            reason = self.store.apply(r, u)
-            if reason is not None:
-                n_packets = sum(1 for rep in reports if rep.system_id == u.system_id)
-                accepted -= n_packets
-                rejections = [*rejections, *([Rejection(reason, reason, u.system_id)] * n_packets)]
-        st = self._stats[r]
-        st.delivered += accepted
-        st.rejected += len(rejections)
-        for rej in rejections:
-            sysid = "?" if rej.system_id is None else str(rej.system_id)
-            self._event(t_s, r, f"rejected_{rej.reason}", f"system id {sysid}: {rej.detail}")
-        if tx.intruder is not None:
-            if accepted > 0:
-                self._counters.spoofed_accepted += accepted
-                key = (r, tx.intruder)
-                if key not in self._spoof_seen:
-                    self._spoof_seen.add(key)
-                    spec = self.intruders[tx.intruder].spec
-                    self._event(
-                        t_s,
-                        r,
-                        "spoof_accepted",
-                        f"{spec.kind} intruder {tx.intruder} (system id "
-                        f"{self.intruders[tx.intruder].identity.system_id}) accepted",
-                    )
-            self._counters.spoofed_rejected += len(rejections)
-
-    def _plan_group(
-        self, receivers: list[int], tx: _Transmission, t_s: float
-    ) -> list[tuple[np.ndarray, int, StateUpdate]]:
-        """Fast path of :meth:`_receive` for a fleet datagram reaching several receivers:
-        merge once and return (receivers, slot, update) for a vectorised store. Receivers
-        whose replay rule rejects a packet, and anything unusual, are handled here one by
-        one (and are not in the returned plan)."""
-        if tx.rejections:
-            for r in receivers:
-                self._receive(r, tx, t_s)
-            return []
-        fast: list[int] = []
-        for r in receivers:
-            guard = self._guards[r] if self.key is not None else None
-            if guard is not None:
-                kept, rej = self.receive_verified(guard, tx.reports, [])
-                if rej:
-                    self._receive_filtered(r, kept, rej, tx, t_s)
-                    continue
-            fast.append(r)
-        if not fast:
-            return []
-        updates = merge_reports(tx.reports, t_s)
-        plain = all(
-            (k := self.store.fleet_slot(u.system_id)) is not None
-            and k not in fast
-            and (u.icao is None or u.icao == self.store.expected_icao(u.system_id))
-            for u in updates
-        )
-        if not plain:
-            for r in fast:
-                self._receive_filtered(r, tx.reports, [], tx, t_s)
-            return []
-        rr = np.asarray(fast, dtype=np.int64)
-        self._delivered[rr] += len(tx.reports)
-        plan = []
-        for u in updates:
-            k = self.store.fleet_slot(u.system_id)
-            assert k is not None
-            plan.append((rr, k, u))
-        return plan
+        """Receiver ``r`` processes its copy of ``tx`` at time ``t_s``; spoofs are counted."""
+        got = self.receiver.receive(r, tx.decoded, t_s)
+        if tx.intruder is None:
+            return
+        if got.accepted > 0:
+            self._counters.spoofed_accepted += got.accepted
+            key = (r, tx.intruder)
+            if key not in self._spoof_seen:
+                self._spoof_seen.add(key)
+                intruder = self.intruders[tx.intruder]
+                self._event(
+                    t_s,
+                    r,
+                    "spoof_accepted",
+                    f"{intruder.spec.kind} intruder {tx.intruder} (system id "
+                    f"{intruder.identity.system_id}) accepted",
+                )
+        self._counters.spoofed_rejected += got.rejected
 
     def inject(self, receiver: int, data: bytes, t_s: float) -> None:
         """Hand raw bytes to ``receiver`` now, as if they had just arrived over the air
         (fuzzing, replaying recorded traffic). Never raises on garbage."""
-        datagram = Datagram(0, (bytes(data),), False)
-        tx = (
-            _Transmission(datagram, [], [], None)
-            if self.decode_per_receiver
-            else self._decode_once([datagram], None, as_stream=True)[0]
-        )
-        self._receive(receiver, tx, t_s)
-
-    @staticmethod
-    def receive_verified(
-        guard: ReplayGuard | None, reports: list[Report], rejections: list[Rejection]
-    ) -> tuple[list[Report], list[Rejection]]:
-        """Apply one receiver's replay rule to reports decoded by the shared verifier.
-
-        Reports of signed packets pass only if ``guard`` accepts their
-        timestamp (with no key there is no guard and every report passes).
-        """
-        if guard is None:
-            return reports, rejections
-        kept: list[Report] = []
-        out = list(rejections)
-        for rep in reports:
-            if rep.signature is not None and not guard.accept(*rep.signature):
-                out.append(Rejection(REPLAY, "replay packet", rep.system_id))
-            else:
-                kept.append(rep)
-        return kept, out
+        self._receive(receiver, _Transmission(self.receiver.decode_bytes(data), None), t_s)
 
     # --- reporting --------------------------------------------------------------------
 
@@ -563,16 +436,17 @@ class MavlinkSurveillance(Surveillance):
     def statistics(self) -> list[LinkStatistics]:
         """Per aircraft: packets sent by it; delivered/dropped/rejected addressed to it;
         mean age of its valid tracks at the planner ticks."""
+        rx = self.receiver
         return [
             LinkStatistics(
-                sent=s.sent,
-                delivered=s.delivered + int(self._delivered[i]),
-                dropped=s.dropped + int(self._dropped[i]),
-                rejected=s.rejected,
-                track_age_sum_s=float(self._age_sum_s[i]),
-                track_age_samples=int(self._age_samples[i]),
+                sent=int(self._sent[i]),
+                delivered=int(rx.delivered[i]),
+                dropped=int(self._dropped[i]),
+                rejected=int(rx.rejected[i]),
+                track_age_sum_s=float(rx.track_age_sum_s[i]),
+                track_age_samples=int(rx.track_age_samples[i]),
             )
-            for i, s in enumerate(self._stats)
+            for i in range(self.n_agents)
         ]
 
     def drain_events(self) -> list[SurveillanceEvent]:
@@ -592,14 +466,15 @@ class MavlinkSurveillance(Surveillance):
         return events
 
     def tlog_bytes(self) -> bytes:
-        """Every packet transmitted so far (fleet and intruders) in .tlog format:
-        ``[uint64 big-endian UNIX time in us][raw packet]`` per packet."""
-        return bytes(self._tlog)
+        """Every packet transmitted so far (fleet, heartbeats, intruders) in .tlog
+        format: ``[uint64 big-endian UNIX time in us][raw packet]`` per packet."""
+        return self.traffic.to_bytes()
 
     def write_tlog(self, path: str | Path) -> Path:
-        """Write :meth:`tlog_bytes` to ``path`` (``traffic.tlog`` in a run folder)."""
+        """Write :meth:`tlog_bytes` to ``path`` (``traffic.tlog``; what today's run
+        folder calls, until it writes :meth:`tlog_bytes` itself)."""
         out = Path(path)
-        out.write_bytes(self._tlog)
+        out.write_bytes(self.tlog_bytes())
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -619,7 +494,7 @@ class MavlinkSurveillance(Surveillance):
             "spoofed_packets_accepted": self._counters.spoofed_accepted,
             "spoofed_packets_rejected": self._counters.spoofed_rejected,
             "saturated_broadcasts": self._counters.saturated_broadcasts,
-            "tlog_bytes": len(self._tlog),
+            "tlog_bytes": len(self.traffic),
         }
 
 

@@ -1,9 +1,16 @@
-"""Track tables (what each aircraft knows of the others) and the Surveillance interface.
+"""Tracks (what each aircraft knows of the others) and the Surveillance interface.
 
-A :class:`TrackTable` row ``i`` is everything agent ``i`` has received of every
-other agent ``j``; the planner sees nothing else of the others. Missing or
-stale tracks have ``valid[i, j] = False`` and behave as neighbours beyond the
-sensing radius, so arrays keep fixed shapes. The diagonal is never valid.
+A :class:`Track` is what one receiver holds of one sender at one instant; a
+:class:`TrackTable` holds every receiver's tracks of every sender: row ``i``
+is everything agent ``i`` has received of every other agent ``j``, and the
+planner sees nothing else of the others. Missing or stale tracks have
+``valid[i, j] = False`` and behave as neighbours beyond the sensing radius,
+so arrays keep fixed shapes. The diagonal is never valid.
+
+:class:`Surveillance` is the interface the simulation loop and the run layer
+use (and nothing else): ``reset``, ``update``, ``tracks`` during a run;
+``statistics``, ``drain_events``, ``describe`` and ``tlog_bytes`` for the run
+folder; ``close``.
 """
 
 from __future__ import annotations
@@ -15,6 +22,35 @@ from typing import Any
 import numpy as np
 
 from atm_dnf.state import BoolArray, FleetState, FloatArray, check_shape
+
+
+@dataclass(frozen=True)
+class Track:
+    """What receiver ``i`` holds of sender ``j`` at one instant (one cell of a TrackTable).
+
+    Attributes
+    ----------
+    position_m : ndarray, shape (3,)
+        NED [m] (dead-reckoned if configured).
+    orientation_rad : ndarray, shape (3,)
+        (bank, elevation, azimuth) [rad]; elevation and azimuth are those of
+        the sender's velocity.
+    speed_mps : float
+        Speed along that direction [m/s].
+    radius_m : float
+        Protected radius [m].
+    age_s : float
+        Age of the newest information [s] (``inf`` if nothing was received).
+    valid : bool
+        Whether the receiver may use it.
+    """
+
+    position_m: FloatArray
+    orientation_rad: FloatArray
+    speed_mps: float
+    radius_m: float
+    age_s: float
+    valid: bool
 
 
 @dataclass(frozen=True)
@@ -69,6 +105,18 @@ class TrackTable:
         """Number of track columns: N, plus the slots for unregistered transmitters
         (e.g. a ghost intruder) that MAVLink surveillance may add after them."""
         return int(self.valid.shape[1])
+
+    def track(self, receiver: int, sender: int) -> Track:
+        """The :class:`Track` of column ``sender`` at row ``receiver``."""
+        i, j = receiver, sender
+        return Track(
+            self.position_m[i, j].copy(),
+            self.orientation_rad[i, j].copy(),
+            float(self.speed_mps[i, j]),
+            float(self.radius_m[i, j]),
+            float(self.age_s[i, j]),
+            bool(self.valid[i, j]),
+        )
 
     @staticmethod
     def from_truth(truth: FleetState, radius_m: FloatArray) -> TrackTable:
@@ -189,6 +237,15 @@ class Surveillance(ABC):
     def drain_events(self) -> list[SurveillanceEvent]:
         """Events since the last call (and forget them)."""
         return []
+
+    @abstractmethod
+    def describe(self) -> dict[str, Any]:
+        """Settings and totals for the run manifest (JSON-ready; ``"kind"`` first)."""
+
+    def tlog_bytes(self) -> bytes:
+        """Every MAVLink packet transmitted so far, in ``.tlog`` format
+        (``traffic.tlog``); empty for surveillance that transmits nothing."""
+        return b""
 
     def close(self) -> None:
         """Release sockets and files; the default does nothing."""

@@ -45,6 +45,7 @@ from atm_dnf.run.simulation import RunEvent, RunResult
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import FleetState
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, TrackTable
+from atm_dnf.surveillance.traffic_log import split_tlog
 from atm_dnf.transport.aircraft_process import WorkerConfig, own_scenario, worker_main
 
 SyncHook = Callable[[int, dict[str, int]], None]
@@ -364,7 +365,9 @@ class _Clock:
 def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
     """One N-aircraft RunResult from the per-process results (missing ones are NaN)."""
     n = scenario.n_agents
-    results: dict[int, RunResult] = {i: p["result"] for i, p in clock.payloads.items()}
+    # in fleet order, not in the order the processes finished: sums and event order
+    # must not depend on the scheduler
+    results: dict[int, RunResult] = {i: clock.payloads[i]["result"] for i in sorted(clock.payloads)}
     lengths = [len(r.t_s) for r in results.values()]
     t_count = max(lengths, default=0)
     longest = max(results.values(), key=lambda r: len(r.t_s)) if results else None
@@ -408,8 +411,8 @@ def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
             )
         events.extend(r.events)
         tlog_packets.extend(_split_tlog(clock.payloads[i]["tlog"], i))
-    for p in clock.payloads.values():  # losses are counted by the sender
-        for i, k in enumerate(p["dropped_to"]):
+    for sender in sorted(clock.payloads):  # losses are counted by the sender
+        for i, k in enumerate(clock.payloads[sender]["dropped_to"]):
             stats[i].dropped += int(k)
     tlog_packets.sort(key=lambda x: (x[0], x[1], x[2]))
     tlog = b"".join(struct.pack(">Q", stamp) + packet for stamp, _, _, packet in tlog_packets)
@@ -452,22 +455,4 @@ def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
 
 def _split_tlog(data: bytes, sender: int) -> list[tuple[int, int, int, bytes]]:
     """(stamp, sender, order, packet) of every packet of a process's own tlog."""
-    out: list[tuple[int, int, int, bytes]] = []
-    pos = 0
-    k = 0
-    while pos + 8 < len(data):
-        (stamp,) = struct.unpack(">Q", data[pos : pos + 8])
-        pos += 8
-        length = _packet_length(data, pos)
-        out.append((stamp, sender, k, data[pos : pos + length]))
-        pos += length
-        k += 1
-    return out
-
-
-def _packet_length(data: bytes, pos: int) -> int:
-    """Length of the MAVLink packet starting at ``pos`` (v1 or v2, signed or not)."""
-    if data[pos] == 0xFD:
-        signed = data[pos + 2] & 0x01
-        return 10 + data[pos + 1] + 2 + (13 if signed else 0)
-    return 6 + data[pos + 1] + 2
+    return [(stamp, sender, k, packet) for k, (stamp, packet) in enumerate(split_tlog(data))]

@@ -34,7 +34,6 @@ from __future__ import annotations
 import collections
 import math
 import socket
-import struct
 from collections.abc import Sequence
 from multiprocessing.connection import Connection
 from typing import Any
@@ -46,16 +45,12 @@ from atm_dnf.geodesy import LocalFrame
 from atm_dnf.scenario.model import SurveillanceSettings
 from atm_dnf.state import FleetState, FloatArray
 from atm_dnf.surveillance.channel import BLOCKED, DELIVERED, LOST, ChannelModel
-from atm_dnf.surveillance.codec import Broadcaster, Identity, interpret, merge_reports
-from atm_dnf.surveillance.signing import (
-    DEFAULT_EPOCH_UNIX_S,
-    Rejection,
-    ReplayGuard,
-    SecureMAVLink,
-    key_from_passphrase,
-)
+from atm_dnf.surveillance.codec import Broadcaster, Identity
+from atm_dnf.surveillance.receiver import Receiver
+from atm_dnf.surveillance.report_store import ReportStore
+from atm_dnf.surveillance.signing import DEFAULT_EPOCH_UNIX_S, key_from_passphrase
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, SurveillanceEvent, TrackTable
-from atm_dnf.surveillance.trackstore import TrackStore
+from atm_dnf.surveillance.traffic_log import PacketSink, TrafficLog
 
 TRANSPORT_ABORT = "transport_abort"  # FlightModelFailure kind that ends a worker's run
 MAX_DATAGRAM = 65_535
@@ -89,6 +84,11 @@ class WorkerLink(Surveillance):
         Control pipe to the coordinator.
     control_timeout_s, recv_timeout_s : float
         How long to wait for the coordinator / for a counted datagram [s].
+    epoch_unix_s : float
+        UNIX time of simulated t = 0 [s].
+    traffic_sink : PacketSink or None
+        Also gets every packet this aircraft transmits (a live ground-station
+        stream); never read back.
     """
 
     def __init__(
@@ -107,6 +107,7 @@ class WorkerLink(Surveillance):
         control_timeout_s: float = 60.0,
         recv_timeout_s: float = 5.0,
         epoch_unix_s: float = DEFAULT_EPOCH_UNIX_S,
+        traffic_sink: PacketSink | None = None,
     ) -> None:
         if settings.intruders:
             raise ValueError("intruders are not supported with transport = 'udp'")
@@ -126,6 +127,7 @@ class WorkerLink(Surveillance):
         self.control_timeout_s = control_timeout_s
         self.recv_timeout_s = recv_timeout_s
         self.epoch_unix_s = epoch_unix_s
+        self.traffic_sink = traffic_sink
         self.key = key_from_passphrase(settings.key_passphrase) if settings.signing else None
         others = [k for k in range(self.n) if k != index]
         self._columns = np.array([index, *others])  # own slot first, then j != i ascending
@@ -138,8 +140,14 @@ class WorkerLink(Surveillance):
         self.broadcaster = Broadcaster(
             [ident], self.frame, self.settings.message, key=self.key, epoch_unix_s=self.epoch_unix_s
         )
-        self.decoder = SecureMAVLink(key=self.key, guard=ReplayGuard())
-        self.store = TrackStore([k + 1 for k in range(n)], [self.index], 0)
+        self.store = ReportStore([k + 1 for k in range(n)], [self.index], 0)
+        self.receiver = Receiver(
+            self.store,
+            self.frame,
+            self.key,
+            on_event=lambda t_s, _r, kind, detail: self._event(t_s, kind, detail),
+            slot_name=lambda _r, j: self.agent_ids[j],
+        )
         self.sent_to = np.zeros(n, dtype=np.int64)  # datagrams sent to each peer
         self.dropped_to = np.zeros(n, dtype=np.int64)  # packets lost on the way to each peer
         self._expected: list[collections.deque[tuple[float, int]]] = [
@@ -148,13 +156,13 @@ class WorkerLink(Surveillance):
         self._inbox: list[collections.deque[bytes]] = [collections.deque() for _ in range(n)]
         self._received = np.zeros(n, dtype=np.int64)  # datagrams matched so far per sender
         self._pending: list[tuple[float, int, int, bytes]] = []  # (arrival, tick, sender, data)
-        self.stats = LinkStatistics()
+        self.sent = 0  # packets this aircraft broadcast
+        self.dropped = 0  # packets counted lost on their way here
         self._events: list[SurveillanceEvent] = []
-        self.tlog = bytearray()
+        self.traffic = TrafficLog(self.epoch_unix_s, self.traffic_sink)
         self._last_tick: int | None = None
         self._active = True
         self._truth: FleetState | None = None
-        self._prev_valid = np.zeros((1, n), dtype=bool)
 
     # --- Surveillance interface ------------------------------------------------------
 
@@ -176,23 +184,42 @@ class WorkerLink(Surveillance):
         self._sync(tick)
         self._apply_due(t_s)
         s = self.settings
-        pos, orient, speed, age, valid = self.store.build(
-            t_s, dead_reckoning=s.dead_reckoning, max_age_s=s.max_age_s
+        rows = self.receiver.track_rows(
+            t_s,
+            np.array([self._active]),
+            dead_reckoning=s.dead_reckoning,
+            max_age_s=s.max_age_s,
         )
-        self.stats.track_age_sum_s += float(np.where(valid, age, 0.0).sum())
-        self.stats.track_age_samples += int(valid.sum())
-        expired = self._prev_valid & ~valid & self.store.has_position
-        if self._active:
-            for j in np.flatnonzero(expired[0]):
-                self._event(t_s, "track_expired", f"track of {self.agent_ids[int(j)]}")
-        self._prev_valid = valid
         c = self._columns
         return TrackTable(
-            pos[:, c], orient[:, c], speed[:, c], self.radius_m[c][None, :], age[:, c], valid[:, c]
+            rows.position_m[:, c],
+            rows.orientation_rad[:, c],
+            rows.speed_mps[:, c],
+            self.radius_m[c][None, :],
+            rows.age_s[:, c],
+            rows.valid[:, c],
         )
 
     def statistics(self) -> list[LinkStatistics]:
-        return [LinkStatistics(**vars(self.stats))]
+        rx = self.receiver
+        return [
+            LinkStatistics(
+                sent=self.sent,
+                delivered=int(rx.delivered[0]),
+                dropped=self.dropped,
+                rejected=int(rx.rejected[0]),
+                track_age_sum_s=float(rx.track_age_sum_s[0]),
+                track_age_samples=int(rx.track_age_samples[0]),
+            )
+        ]
+
+    def tlog_bytes(self) -> bytes:
+        """Every packet this aircraft transmitted, in .tlog format."""
+        return self.traffic.to_bytes()
+
+    def describe(self) -> dict[str, Any]:
+        """Settings of this aircraft's radio (the coordinator describes the run)."""
+        return {"kind": "mavlink", "transport": "udp", "index": self.index}
 
     def drain_events(self) -> list[SurveillanceEvent]:
         events, self._events = self._events, []
@@ -220,11 +247,8 @@ class WorkerLink(Surveillance):
             truth.velocity_mps + vel_err[i],
             truth.orientation_rad,
         )[0]
-        stamp = struct.pack(">Q", round((self.epoch_unix_s + t_s) * 1e6))
-        for packet in d.packets:
-            self.tlog += stamp
-            self.tlog += packet
-        self.stats.sent += len(d.packets)
+        self.traffic.record(t_s, d.packets)
+        self.sent += len(d.packets)
         if d.saturated:
             self._event(t_s, "field_saturated", "a field of its broadcast hit its range limit")
         data = d.data
@@ -276,7 +300,7 @@ class WorkerLink(Surveillance):
                         "udp_missing",
                         f"{missing} datagrams from {self.agent_ids[j]} never arrived",
                     )
-                    self.stats.dropped += 2 * missing
+                    self.dropped += 2 * missing
                     for _ in range(missing):
                         if self._expected[j]:
                             self._expected[j].popleft()
@@ -316,33 +340,19 @@ class WorkerLink(Surveillance):
             self._receive(data, t_apply)
 
     def _receive(self, data: bytes, t_s: float) -> None:
-        messages, rejections = self.decoder.parse_datagram(data)
-        reports_b, bad = interpret([messages], self.frame)
-        reports = reports_b[0]
-        rejections = rejections + bad[0]
+        decoded = self.receiver.decode_bytes(data)
         if np.isfinite(self.settings.range_m) and self._truth is not None:
             own = self._truth.position_m[0]
             far = [
                 r
-                for r in reports
+                for r in decoded.reports
                 if r.position_m is not None
                 and np.linalg.norm(r.position_m - own) > self.settings.range_m
             ]
             if far:
-                self.stats.dropped += len(reports)
+                self.dropped += len(decoded.reports)
                 return
-        accepted = len(reports)
-        for u in merge_reports(reports, t_s):
-            reason = self.store.apply(0, u)
-            if reason is not None:
-                k = sum(1 for r in reports if r.system_id == u.system_id)
-                accepted -= k
-                rejections = [*rejections, *([Rejection(reason, reason, u.system_id)] * k)]
-        self.stats.delivered += accepted
-        self.stats.rejected += len(rejections)
-        for rej in rejections:
-            sysid = "?" if rej.system_id is None else str(rej.system_id)
-            self._event(t_s, f"rejected_{rej.reason}", f"system id {sysid}: {rej.detail}")
+        self.receiver.receive(0, decoded, t_s)
 
     def _event(self, t_s: float, kind: str, detail: str) -> None:
         self._events.append(SurveillanceEvent(float(t_s), 0, kind, detail))
@@ -352,5 +362,5 @@ class WorkerLink(Surveillance):
         return {
             "sent_to": self.sent_to.tolist(),
             "dropped_to": self.dropped_to.tolist(),
-            "tlog": bytes(self.tlog),
+            "tlog": self.traffic.to_bytes(),
         }

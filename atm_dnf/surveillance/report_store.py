@@ -1,6 +1,6 @@
 """What each receiver has decoded so far, and the track rows built from it.
 
-Where it sits: a :class:`TrackStore` holds, for R receivers and S sender
+Where it sits: a :class:`ReportStore` holds, for R receivers and S sender
 slots, the newest decoded position report and attitude report; it is the only
 state the planner's tracks come from. :class:`MavlinkSurveillance` keeps one
 store with a row per aircraft; a single-aircraft process of the UDP transport
@@ -42,7 +42,7 @@ IDENTITY_MISMATCH = "identity_mismatch"
 AGE_EPS_S = 1e-9  # [s] float slack in the age comparisons
 
 
-class TrackStore:
+class ReportStore:
     """Newest reports of S senders at R receivers.
 
     Parameters
