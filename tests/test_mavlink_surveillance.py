@@ -270,7 +270,9 @@ def test_tlog_is_read_by_mavlogdump(tmp_path: Path):
     ).stdout.splitlines()
     # line format: "2024-01-01 00:00:00.00: ATTITUDE {...}"
     types = [line.split(": ", 1)[1].split(" ", 1)[0] for line in out if line]
-    assert len(types) == n_packets
+    # plus one HEARTBEAT per aircraft at t = 0 (the run is shorter than a second)
+    assert types.count("HEARTBEAT") == len(AGENT_IDS)
+    assert len(types) == n_packets + len(AGENT_IDS)
     assert types.count("ADSB_VEHICLE") == types.count("ATTITUDE") == n_packets // 2
     assert out[0].startswith("2024-01-01 00:00:00.00") and out[-1].startswith(
         "2024-01-01 00:00:00.50"

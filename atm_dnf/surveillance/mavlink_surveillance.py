@@ -58,6 +58,7 @@ from atm_dnf.surveillance.codec import (
     StateUpdate,
     position_quantisation_bound_m,
 )
+from atm_dnf.surveillance.heartbeat import HEARTBEAT_HZ, HeartbeatBeacon, heartbeat_due
 from atm_dnf.surveillance.intruders import Intruder
 from atm_dnf.surveillance.receiver import Decoded, Receiver
 from atm_dnf.surveillance.report_store import ReportStore
@@ -223,6 +224,7 @@ class MavlinkSurveillance(Surveillance):
         self.broadcaster = Broadcaster(
             self.identities, self.frame, s.message, key=self.key, epoch_unix_s=self.epoch_unix_s
         )
+        self.beacon = HeartbeatBeacon(self.identities, key=self.key, epoch_unix_s=self.epoch_unix_s)
         self.intruders = [
             Intruder.build(
                 spec,
@@ -270,6 +272,10 @@ class MavlinkSurveillance(Surveillance):
         if tick != self._last_tick:
             self._last_tick = tick
             self._listening = truth.active.copy()
+            if heartbeat_due(tick, self.physics_hz):
+                self.traffic.record(
+                    t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist())
+                )
             if tick % self.period_ticks == 0:
                 self._broadcast(t_s, truth)
             for k, intruder in enumerate(self.intruders):
@@ -494,6 +500,7 @@ class MavlinkSurveillance(Surveillance):
             "spoofed_packets_accepted": self._counters.spoofed_accepted,
             "spoofed_packets_rejected": self._counters.spoofed_rejected,
             "saturated_broadcasts": self._counters.saturated_broadcasts,
+            "heartbeat_hz": HEARTBEAT_HZ,
             "tlog_bytes": len(self.traffic),
         }
 

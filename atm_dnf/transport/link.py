@@ -46,6 +46,7 @@ from atm_dnf.scenario.model import SurveillanceSettings
 from atm_dnf.state import FleetState, FloatArray
 from atm_dnf.surveillance.channel import BLOCKED, DELIVERED, LOST, ChannelModel
 from atm_dnf.surveillance.codec import Broadcaster, Identity
+from atm_dnf.surveillance.heartbeat import HeartbeatBeacon, heartbeat_due
 from atm_dnf.surveillance.receiver import Receiver
 from atm_dnf.surveillance.report_store import ReportStore
 from atm_dnf.surveillance.signing import DEFAULT_EPOCH_UNIX_S, key_from_passphrase
@@ -140,6 +141,7 @@ class WorkerLink(Surveillance):
         self.broadcaster = Broadcaster(
             [ident], self.frame, self.settings.message, key=self.key, epoch_unix_s=self.epoch_unix_s
         )
+        self.beacon = HeartbeatBeacon([ident], key=self.key, epoch_unix_s=self.epoch_unix_s)
         self.store = ReportStore([k + 1 for k in range(n)], [self.index], 0)
         self.receiver = Receiver(
             self.store,
@@ -176,6 +178,8 @@ class WorkerLink(Surveillance):
         self._last_tick = tick
         self._truth = truth
         self._active = bool(truth.active[0])
+        if self._active and heartbeat_due(tick, self.physics_hz):
+            self.traffic.record(t_s, self.beacon.encode(t_s, [0]))
         if tick % self.period_ticks == 0:
             self._broadcast(tick, t_s, truth)
 
