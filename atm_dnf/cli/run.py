@@ -1,16 +1,21 @@
-"""``atm-dnf run SCENARIO [--model kinematic|jsbsim] [--out DIR] [--seed N]``.
+"""``atm-dnf run SCENARIO [--model kinematic|jsbsim] [--out DIR] [--seed N]
+[--mavlink-out udp:HOST:PORT [--speed FACTOR]]``.
 
 Validates the scenario with the overrides applied (so ``--model jsbsim`` on
 a scenario without aircraft profiles is refused with exit 2 before anything
 runs), simulates it, writes the run folder and its figures, and prints where
 they are. Exit 0 when the run completed, 3 when it failed while simulating
-(the run folder says why).
+(the run folder says why). ``--mavlink-out`` streams the MAVLink traffic
+live to a ground station at ``--speed`` times real time
+(:mod:`atm_dnf.transport.ground_station`); it needs MAVLink surveillance.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +23,7 @@ from atm_dnf.cli.arguments import non_negative_int
 from atm_dnf.errors import InputError
 from atm_dnf.scenario.loader import parse_scenario, read_toml
 from atm_dnf.scenario.model import Scenario
+from atm_dnf.transport.ground_station import MavlinkOut, check_streamable
 
 
 def add_parser(subparsers: Any) -> None:
@@ -38,7 +44,37 @@ def add_parser(subparsers: Any) -> None:
         "--seed", type=non_negative_int, metavar="N", help="override simulation.seed"
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument(
+        "--mavlink-out",
+        type=_ground_station,
+        metavar="udp:HOST:PORT",
+        help="also stream the MAVLink traffic live to a ground station (MAVLink surveillance)",
+    )
+    parser.add_argument(
+        "--speed",
+        type=_speed_factor,
+        default=1.0,
+        metavar="FACTOR",
+        help="pace of --mavlink-out: simulated seconds per wall-clock second (default 1)",
+    )
     parser.set_defaults(execute=execute)
+
+
+def _ground_station(text: str) -> MavlinkOut:
+    try:
+        return MavlinkOut.parse(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _speed_factor(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite factor > 0, got {text!r}")
+    return value
 
 
 def load_with_overrides(
@@ -73,7 +109,11 @@ def execute(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else default_out_dir(scenario, args.model is not None)
     if out.exists() and not out.is_dir():
         raise InputError([f"{out}: --out: expected a folder, got an existing file"])
-    outcome = execute_run(scenario, out, plots=not args.no_plots)
+    mavlink_out = args.mavlink_out
+    if mavlink_out is not None:
+        check_streamable(scenario)
+        mavlink_out = replace(mavlink_out, speed=args.speed)
+    outcome = execute_run(scenario, out, plots=not args.no_plots, mavlink_out=mavlink_out)
     print(f"run folder: {outcome.out_dir}")
     if not args.no_plots:
         print(f"figures:    {outcome.out_dir / 'plots'}")

@@ -13,6 +13,7 @@ from pathlib import Path
 from atm_dnf.run.folder import write_run_folder
 from atm_dnf.run.simulation import Simulation
 from atm_dnf.scenario.model import Scenario
+from atm_dnf.transport.ground_station import MavlinkOut, live_surveillance
 
 EXIT_OK = 0
 EXIT_RUN_FAILED = 3
@@ -42,7 +43,13 @@ class RunOutcome:
     wall_time_s: float = 0.0
 
 
-def execute_run(scenario: Scenario, out_dir: str | Path, *, plots: bool = True) -> RunOutcome:
+def execute_run(
+    scenario: Scenario,
+    out_dir: str | Path,
+    *,
+    plots: bool = True,
+    mavlink_out: MavlinkOut | None = None,
+) -> RunOutcome:
     """Simulate ``scenario`` and write its run folder to ``out_dir``.
 
     Parameters
@@ -54,14 +61,17 @@ def execute_run(scenario: Scenario, out_dir: str | Path, *, plots: bool = True) 
     plots : bool
         Also draw the figures into ``out_dir/plots`` (the analysis package
         is imported only then).
+    mavlink_out : MavlinkOut or None
+        Also stream the MAVLink traffic live to a ground station.
     """
     surv = scenario.surveillance
     if surv.kind == "mavlink" and surv.transport == "udp":  # one OS process per aircraft
         from atm_dnf.transport.coordinator import run_udp
 
-        result = run_udp(scenario)
+        result = run_udp(scenario, mavlink_out=mavlink_out)
     else:
-        result = Simulation(scenario).run()
+        live = None if mavlink_out is None else live_surveillance(scenario, mavlink_out)
+        result = Simulation(scenario, surveillance=live).run()
     folder = write_run_folder(result, out_dir)
     if plots:
         from analysis.plots import plot_run_folder

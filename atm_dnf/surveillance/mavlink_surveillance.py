@@ -425,6 +425,11 @@ class MavlinkSurveillance(Surveillance):
         (fuzzing, replaying recorded traffic). Never raises on garbage."""
         self._receive(receiver, _Transmission(self.receiver.decode_bytes(data), None), t_s)
 
+    def close(self) -> None:
+        """Close the traffic sink, if any."""
+        if self.traffic_sink is not None:
+            self.traffic_sink.close()
+
     # --- reporting --------------------------------------------------------------------
 
     def _slot_name(self, receiver: int, slot: int) -> str:

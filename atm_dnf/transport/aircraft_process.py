@@ -26,6 +26,7 @@ import numpy as np
 
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.scenario.model import Scenario
+from atm_dnf.transport.ground_station import MavlinkOut
 
 RCVBUF_BYTES = 1 << 21  # room for every datagram of a planner period
 
@@ -35,7 +36,8 @@ class WorkerConfig:
     """Everything one aircraft's process is given.
 
     ``scenario`` holds this aircraft only (its own start and goal);
-    ``agent_ids`` and ``radius_m`` are the fleet's public registry.
+    ``agent_ids`` and ``radius_m`` are the fleet's public registry;
+    ``mavlink_out`` is the ground station it streams its own packets to, if any.
     """
 
     index: int
@@ -44,6 +46,7 @@ class WorkerConfig:
     radius_m: tuple[float, ...]
     control_timeout_s: float
     recv_timeout_s: float
+    mavlink_out: MavlinkOut | None = None
 
 
 def own_scenario(scenario: Scenario, index: int) -> Scenario:
@@ -91,6 +94,7 @@ def _run(config: WorkerConfig, conn: Connection) -> None:
         conn=conn,
         control_timeout_s=config.control_timeout_s,
         recv_timeout_s=config.recv_timeout_s,
+        traffic_sink=None if config.mavlink_out is None else config.mavlink_out.open(),
     )
     result = Simulation(sc, surveillance=link).run()
     result.surveillance = None  # holds a socket; the traffic travels in the payload

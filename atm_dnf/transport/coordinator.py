@@ -47,6 +47,7 @@ from atm_dnf.state import FleetState
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, TrackTable
 from atm_dnf.surveillance.traffic_log import split_tlog
 from atm_dnf.transport.aircraft_process import WorkerConfig, own_scenario, worker_main
+from atm_dnf.transport.ground_station import MavlinkOut
 
 SyncHook = Callable[[int, dict[str, int]], None]
 
@@ -99,6 +100,7 @@ def run_udp(
     start_timeout_s: float = 120.0,
     recv_timeout_s: float = 5.0,
     on_sync: SyncHook | None = None,
+    mavlink_out: MavlinkOut | None = None,
 ) -> RunResult:
     """Fly ``scenario`` with one process per aircraft exchanging MAVLink over UDP.
 
@@ -115,6 +117,9 @@ def run_udp(
     on_sync : callable(tick, pids) or None
         Called at every clock step with the tick and ``{agent id: pid}``
         (monitoring; the tests use it to kill a process mid-run).
+    mavlink_out : MavlinkOut or None
+        Ground station every aircraft process streams its packets to
+        (:mod:`atm_dnf.transport.ground_station`).
     """
     src = scenario.source or "<scenario>"
     surv = scenario.surveillance
@@ -144,7 +149,13 @@ def run_udp(
     for i in range(n):
         parent, child = ctx.Pipe(duplex=True)
         cfg = WorkerConfig(
-            i, own_scenario(scenario, i), tuple(ids), radii, control_timeout_s, recv_timeout_s
+            i,
+            own_scenario(scenario, i),
+            tuple(ids),
+            radii,
+            control_timeout_s,
+            recv_timeout_s,
+            mavlink_out,
         )
         p = ctx.Process(
             target=worker_main, args=(cfg, child), name=f"atm-dnf-{ids[i]}", daemon=True

@@ -231,6 +231,8 @@ class WorkerLink(Surveillance):
 
     def close(self) -> None:
         self.sock.close()
+        if self.traffic_sink is not None:
+            self.traffic_sink.close()
 
     # --- send ------------------------------------------------------------------------
 
