@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import common
 
 from atm_dnf.paths import scenarios_dir
 from atm_dnf.run.folder import read_run_folder, summarise_pairs, summary_frame, write_run_folder
@@ -81,30 +83,60 @@ def test_killed_process_is_reported_not_hung_on(tmp_path: Path):
 
 
 def test_cli_exits_3_when_an_aircraft_process_is_killed(tmp_path: Path):
-    """Through the real command line: kill one aircraft process of a running ``atm-dnf run``."""
+    """Through the real command line: kill one aircraft process of a running ``atm-dnf run``.
+
+    The run streams its traffic to a listener (``--mavlink-out``) at half real
+    time (20 s of flight in 40 s); the kill comes when the listener has received
+    an ATTITUDE stamped 1 s or later, so every process is flying in lock-step.
+    """
     path = tmp_path / "seed_udp.toml"
     path.write_text(scenario_to_toml(_seed_udp(duration_s=20.0)), encoding="utf-8")
     out = tmp_path / "run"
-    cli = subprocess.Popen(
-        [sys.executable, "-m", "atm_dnf", "run", str(path), "--out", str(out), "--no-plots"]
-    )
-    workers: list[int] = []
-    deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline and len(workers) < 4:
-        time.sleep(0.2)
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    address = f"udp:127.0.0.1:{listener.getsockname()[1]}"
+    args = ["run", str(path), "--out", str(out), "--no-plots", "--mavlink-out", address]
+    cli = subprocess.Popen([sys.executable, "-m", "atm_dnf", *args, "--speed", "0.5"])
+    try:
+        try:
+            t_flown_s = _wait_for_attitude(listener, at_least_s=1.0, timeout_s=120.0)
+        finally:
+            listener.close()
+        assert t_flown_s >= 1.0, "no ATTITUDE of t >= 1 s reached the listener"
         workers = [
             pid
             for pid in _children(cli.pid)
             if "spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
         ]
-    assert len(workers) == 4, "the aircraft processes did not appear"
-    time.sleep(3.0)  # starting up or well into the run (which takes longer than this)
-    os.kill(workers[1], signal.SIGKILL)
-    killed_at = time.monotonic()
-    assert cli.wait(timeout=120) == 3
-    assert time.monotonic() - killed_at < 30.0  # reported, not hung on
+        assert len(workers) == 4, "the aircraft processes are not all running"
+        os.kill(workers[1], signal.SIGKILL)
+        killed_at = time.monotonic()
+        assert cli.wait(timeout=120) == 3
+        assert time.monotonic() - killed_at < 30.0  # reported, not hung on
+    finally:
+        if cli.poll() is None:
+            cli.kill()
+            cli.wait()
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "failed" and "died" in manifest["reason"]
+
+
+def _wait_for_attitude(sock: socket.socket, *, at_least_s: float, timeout_s: float) -> float:
+    """Read MAVLink datagrams until an ATTITUDE with time_boot_ms >= ``at_least_s``
+    arrives; its time [s] (-1 on timeout)."""
+    parser = common.MAVLink(None)
+    parser.robust_parsing = True
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        sock.settimeout(max(0.01, deadline - time.monotonic()))
+        try:
+            data = sock.recv(65_535)
+        except TimeoutError:
+            break
+        for msg in parser.parse_buffer(data) or []:
+            if msg.get_type() == "ATTITUDE" and msg.time_boot_ms >= 1000 * at_least_s:
+                return float(msg.time_boot_ms) / 1000
+    return -1.0
 
 
 def _children(pid: int) -> list[int]:
