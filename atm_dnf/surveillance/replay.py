@@ -35,7 +35,8 @@ from atm_dnf.surveillance.signing import DEFAULT_EPOCH_UNIX_S, key_from_passphra
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance, SurveillanceEvent, TrackTable
 from atm_dnf.surveillance.traffic_log import US_PER_S, split_tlog
 
-ARRIVAL_EPS_S = 1e-9  # [s] a packet stamped t is delivered at the tick whose time is t
+HEARTBEAT_ID = 0  # MAVLink message id of HEARTBEAT (not counted as sent, as live)
+ARRIVAL_EPS_S = 0.5e-6  # [s] half the stamps' 1 us: a packet stamped t arrives at the tick of t
 
 
 @dataclass(frozen=True)
@@ -64,9 +65,12 @@ def recorded_datagrams(tlog: bytes, epoch_unix_s: float) -> list[RecordedDatagra
     msg_ids: set[int] = set()
     pos = 0
 
+    epoch_us = round(epoch_unix_s * US_PER_S)  # integer arithmetic: a UNIX time in
+    # microseconds as a float has only ~0.2 us resolution
+
     def close() -> None:
         if group and key is not None:
-            t_s = key[0] / US_PER_S - epoch_unix_s
+            t_s = (key[0] - epoch_us) / US_PER_S
             out.append(RecordedDatagram(t_s, pos, Datagram(key[1], tuple(group), False)))
 
     for stamp, packet in split_tlog(tlog):
@@ -161,6 +165,7 @@ class TlogReplay(Surveillance):
         )
         self._next = 0  # first recorded datagram not yet delivered
         self._sent = np.zeros(n, dtype=np.int64)
+        self._sent_by_others = 0  # packets of system ids outside the fleet
         self._listening = np.ones(n, dtype=bool)
         self._events: list[SurveillanceEvent] = []
 
@@ -179,8 +184,11 @@ class TlogReplay(Surveillance):
             item = rec[self._next]
             self._next += 1
             sender = item.datagram.system_id - 1
+            n_packets = sum(1 for p in item.datagram.packets if _header(p)[1] != HEARTBEAT_ID)
             if 0 <= sender < self.n_agents:
-                self._sent[sender] += len(item.datagram.packets)
+                self._sent[sender] += n_packets
+            else:
+                self._sent_by_others += n_packets
             decoded = self.receiver.decode_bytes(item.datagram.data)
             for r in np.flatnonzero(self._listening).tolist():
                 if r != sender:
@@ -202,8 +210,9 @@ class TlogReplay(Surveillance):
         )
 
     def statistics(self) -> list[LinkStatistics]:
-        """Per aircraft: packets it had sent in the recording so far; reports accepted
-        and packets refused at it; mean age of its valid tracks."""
+        """Per aircraft: state packets it had sent in the recording so far (HEARTBEATs
+        are not counted, as in a live run); reports accepted and packets refused at
+        it; mean age of its valid tracks."""
         rx = self.receiver
         return [
             LinkStatistics(
@@ -228,13 +237,16 @@ class TlogReplay(Surveillance):
         return self.tlog[:end]
 
     def describe(self) -> dict[str, Any]:
-        """What was replayed, for the run manifest."""
+        """What was replayed, for the run manifest (``packets_sent_by_intruders``:
+        packets of system ids outside the fleet; a forger using a fleet id is
+        counted as that aircraft)."""
         return {
             "kind": "replay",
             "signing": self.settings.signing,
             "datagrams_recorded": len(self.recording),
             "datagrams_replayed": self._next,
             "unregistered_senders": self.n_foreign,
+            "packets_sent_by_intruders": self._sent_by_others,
             "tlog_bytes": len(self.tlog_bytes()),
         }
 
