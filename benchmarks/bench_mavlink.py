@@ -17,14 +17,20 @@
    verified messages -> NED reports; also through pymavlink's byte-stream
    parser, the path of raw datagrams), and a whole broadcast instant (encode,
    decode once, fan out to 15 receivers each).
+3. **Live stream overhead** (``atm-dnf run --mavlink-out``): the MAVLink
+   ring run with its traffic streamed to a UDP port on loopback at an
+   unbounded speed factor (no pacing sleeps), against the same run without
+   the stream, alternating.
 
-Run: ``.venv/bin/python benchmarks/bench_mavlink.py [--quick] [--jsbsim]``.
+Run: ``.venv/bin/python benchmarks/bench_mavlink.py [--quick] [--jsbsim] [--json PATH]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import socket
 import statistics
 import sys
 import time
@@ -48,6 +54,7 @@ from atm_dnf.scenario.model import (
 from atm_dnf.surveillance.codec import Broadcaster, Identity, interpret
 from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
 from atm_dnf.surveillance.signing import SecureMAVLink, key_from_passphrase
+from atm_dnf.transport.ground_station import MavlinkOut, live_surveillance
 from benchmarks.scenes import sphere_swap
 
 N = 16
@@ -88,10 +95,14 @@ def with_mavlink(sc: Scenario) -> Scenario:
     return replace(sc, surveillance=SurveillanceSettings(kind="mavlink", rate_hz=BROADCAST_HZ))
 
 
-def timed_run(sc: Scenario) -> tuple[float, float]:
-    """(wall, CPU) time of one run [s]."""
+UNPACED = 1e12  # speed factor of the streamed runs: never waits for the wall clock
+
+
+def timed_run(sc: Scenario, stream_to: MavlinkOut | None = None) -> tuple[float, float]:
+    """(wall, CPU) time of one run [s], optionally streaming its traffic."""
     wall, cpu = time.perf_counter(), time.process_time()
-    result = Simulation(sc).run()
+    live = None if stream_to is None else live_surveillance(sc, stream_to)
+    result = Simulation(sc, surveillance=live).run()
     if result.status != "ok":
         raise RuntimeError(f"{sc.name}: {result.reason}")
     return time.perf_counter() - wall, time.process_time() - cpu
@@ -109,6 +120,23 @@ def compare(sc: Scenario, repeats: int) -> dict[str, float]:
         "mav_wall": statistics.median(x[0] for x in mav),
         "ideal_cpu": statistics.median(x[1] for x in ideal),
         "mav_cpu": statistics.median(x[1] for x in mav),
+    }
+
+
+def stream_overhead(sc: Scenario, repeats: int) -> dict[str, float]:
+    """Median CPU times of the MAVLink run with and without the live stream, alternating."""
+    m = with_mavlink(sc)
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # bound, never read: the OS
+    sink.bind(("127.0.0.1", 0))  # drops what overflows, as with a slow ground station
+    target = MavlinkOut("127.0.0.1", sink.getsockname()[1], UNPACED)
+    plain, streamed = [], []
+    for _ in range(repeats):
+        plain.append(timed_run(m))
+        streamed.append(timed_run(m, target))
+    sink.close()
+    return {
+        "plain_cpu": statistics.median(x[1] for x in plain),
+        "streamed_cpu": statistics.median(x[1] for x in streamed),
     }
 
 
@@ -170,7 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
     parser.add_argument("--jsbsim", action="store_true", help="also the JSBSim ring (slow)")
     parser.add_argument("--repeats", type=int, default=None)
+    parser.add_argument("--json", type=Path, metavar="PATH", help="also write the figures here")
     args = parser.parse_args(argv)
+    figures: dict[str, dict[str, float]] = {}
     repeats = args.repeats or (1 if args.quick else 3)
     cases = [
         ("ring16-kinematic", ring16("kinematic", 30.0 if args.quick else 120.0)),
@@ -182,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     print("  (CPU time of this process is the steadier figure on a shared machine)")
     for name, sc in cases:
         c = compare(sc, repeats)
+        figures[f"run_{name}"] = c
         print(
             f"  {name:18s} simulated {sc.simulation.duration_s:6.1f} s: "
             f"wall ideal {c['ideal_wall']:7.2f} s, MAVLink {c['mav_wall']:7.2f} s, "
@@ -193,12 +224,23 @@ def main(argv: list[str] | None = None) -> int:
     for signing in (False, True):
         t = codec_throughput(n_codec, signing)
         label = "signed  " if signing else "unsigned"
+        figures[f"codec_{label.strip()}"] = t
         print(
             f"codec {label}: encode {t['encode']:8.0f} msg/s, decode {t['decode']:8.0f} msg/s "
             f"(byte-stream parser {t['decode_stream']:8.0f}), "
             f"broadcast instant {t['broadcast_instant']:8.0f} msg/s "
             f"= {t['deliveries']:8.0f} deliveries/s"
         )
+    ring = cases[0][1]
+    o = stream_overhead(ring, repeats)
+    figures["live_stream_ring16-kinematic"] = o
+    print(
+        f"live stream (--mavlink-out, unpaced) on ring16-kinematic: CPU without "
+        f"{o['plain_cpu']:7.2f} s, with {o['streamed_cpu']:7.2f} s, "
+        f"ratio {o['streamed_cpu'] / o['plain_cpu']:5.2f}"
+    )
+    if args.json is not None:
+        args.json.write_text(json.dumps(figures, indent=2), encoding="utf-8")
     return 0
 
 

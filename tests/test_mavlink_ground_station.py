@@ -203,6 +203,16 @@ def test_bad_speed_is_one_line_exit_2(tmp_path: Path, speed: str):
     assert len(lines) == 1 and "--speed" in lines[0]
 
 
+def test_speed_without_mavlink_out_is_one_line_exit_2(tmp_path: Path):
+    path = tmp_path / "scenario.toml"
+    path.write_text(scenario_to_toml(_scenario()), encoding="utf-8")
+    run = _run_cli(path, tmp_path / "run", "--speed", "2")
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--speed" in lines[0] and "--mavlink-out" in lines[0]
+    assert not (tmp_path / "run").exists()
+
+
 def test_ideal_surveillance_refuses_mavlink_out(tmp_path: Path):
     path = scenarios_dir() / "seed_4agents.toml"  # ideal surveillance
     run = _run_cli(path, tmp_path / "run", "--mavlink-out", "udp:127.0.0.1:14550")

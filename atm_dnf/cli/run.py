@@ -53,7 +53,6 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--speed",
         type=_speed_factor,
-        default=1.0,
         metavar="FACTOR",
         help="pace of --mavlink-out: simulated seconds per wall-clock second (default 1)",
     )
@@ -110,9 +109,11 @@ def execute(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise InputError([f"{out}: --out: expected a folder, got an existing file"])
     mavlink_out = args.mavlink_out
+    if mavlink_out is None and args.speed is not None:
+        raise InputError(["--speed: paces --mavlink-out, which was not given"])
     if mavlink_out is not None:
         check_streamable(scenario)
-        mavlink_out = replace(mavlink_out, speed=args.speed)
+        mavlink_out = replace(mavlink_out, speed=1.0 if args.speed is None else args.speed)
     outcome = execute_run(scenario, out, plots=not args.no_plots, mavlink_out=mavlink_out)
     print(f"run folder: {outcome.out_dir}")
     if not args.no_plots:

@@ -140,6 +140,8 @@ def run_udp(
     if problems:
         raise InputError(problems)
     started = time.perf_counter()
+    if mavlink_out is not None:  # a paced process waits a planner period of wall time per step
+        control_timeout_s += 1.0 / scenario.simulation.planner_hz / mavlink_out.speed
     n = scenario.n_agents
     ids = [a.id for a in scenario.agents]
     radii = tuple(float(a.radius_m) for a in scenario.agents)

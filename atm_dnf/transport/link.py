@@ -4,8 +4,12 @@ Where it sits: inside an aircraft's own process (:mod:`atm_dnf.transport.aircraf
 a :class:`WorkerLink` is the :class:`~atm_dnf.surveillance.tracks.Surveillance`
 of a one-aircraft :class:`~atm_dnf.run.simulation.Simulation`. It sends its
 aircraft's broadcasts to the other processes as UDP datagrams on loopback and
-builds the aircraft's single track row from the datagrams it receives. Nothing
-but MAVLink bytes travels between aircraft.
+builds the aircraft's single track row from the datagrams it receives, through
+the same receive path as the in-memory transport
+(:class:`~atm_dnf.surveillance.receiver.Receiver`, one receiver). Nothing but
+MAVLink bytes travels between aircraft. It records what it sends, and its
+1 Hz HEARTBEAT, in its own tlog (merged by the coordinator) and hands them to
+its ground-station stream, if any (``--mavlink-out``).
 
 The clock (lock-step at planner ticks): at every planner tick, before it
 returns tracks, the link tells the coordinator over its control pipe
