@@ -43,7 +43,9 @@ from atm_dnf.errors import InputError, problem
 from atm_dnf.run.simulation import RunEvent, RunResult
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.surveillance.tracks import LinkStatistics
+from atm_dnf.surveillance.traffic_log import split_tlog
 from atm_dnf.transport.aircraft_process import WorkerConfig, own_scenario, worker_main
+from atm_dnf.transport.ground_station import MavlinkOut
 
 SyncHook = Callable[[int, dict[str, int]], None]
 
@@ -55,6 +57,7 @@ def run_udp(
     start_timeout_s: float = 120.0,
     recv_timeout_s: float = 5.0,
     on_sync: SyncHook | None = None,
+    mavlink_out: MavlinkOut | None = None,
 ) -> RunResult:
     """Fly ``scenario`` with one process per aircraft exchanging MAVLink over UDP.
 
@@ -71,6 +74,9 @@ def run_udp(
     on_sync : callable(tick, pids) or None
         Called at every clock step with the tick and ``{agent id: pid}``
         (monitoring; the tests use it to kill a process mid-run).
+    mavlink_out : MavlinkOut or None
+        Ground station every aircraft process streams its packets to
+        (:mod:`atm_dnf.transport.ground_station`).
     """
     src = scenario.source or "<scenario>"
     surv = scenario.surveillance
@@ -91,6 +97,8 @@ def run_udp(
     if problems:
         raise InputError(problems)
     started = time.perf_counter()
+    if mavlink_out is not None:  # a paced process waits a planner period of wall time per step
+        control_timeout_s += 1.0 / scenario.simulation.planner_hz / mavlink_out.speed
     n = scenario.n_agents
     ids = [a.id for a in scenario.agents]
     radii = tuple(float(a.radius_m) for a in scenario.agents)
@@ -100,7 +108,13 @@ def run_udp(
     for i in range(n):
         parent, child = ctx.Pipe(duplex=True)
         cfg = WorkerConfig(
-            i, own_scenario(scenario, i), tuple(ids), radii, control_timeout_s, recv_timeout_s
+            i,
+            own_scenario(scenario, i),
+            tuple(ids),
+            radii,
+            control_timeout_s,
+            recv_timeout_s,
+            mavlink_out,
         )
         p = ctx.Process(
             target=worker_main, args=(cfg, child), name=f"atm-dnf-{ids[i]}", daemon=True
@@ -321,7 +335,9 @@ class _Clock:
 def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
     """One N-aircraft RunResult from the per-process results (missing ones are NaN)."""
     n = scenario.n_agents
-    results: dict[int, RunResult] = {i: p["result"] for i, p in clock.payloads.items()}
+    # in fleet order, not in the order the processes finished: sums and event order
+    # must not depend on the scheduler
+    results: dict[int, RunResult] = {i: clock.payloads[i]["result"] for i in sorted(clock.payloads)}
     lengths = [len(r.t_s) for r in results.values()]
     t_count = max(lengths, default=0)
     longest = max(results.values(), key=lambda r: len(r.t_s)) if results else None
@@ -365,8 +381,8 @@ def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
             )
         events.extend(r.events)
         tlog_packets.extend(_split_tlog(clock.payloads[i]["tlog"], i))
-    for p in clock.payloads.values():  # losses are counted by the sender
-        for i, k in enumerate(p["dropped_to"]):
+    for sender in sorted(clock.payloads):  # losses are counted by the sender
+        for i, k in enumerate(clock.payloads[sender]["dropped_to"]):
             stats[i].dropped += int(k)
     tlog_packets.sort(key=lambda x: (x[0], x[1], x[2]))
     tlog = b"".join(struct.pack(">Q", stamp) + packet for stamp, _, _, packet in tlog_packets)
@@ -410,22 +426,4 @@ def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
 
 def _split_tlog(data: bytes, sender: int) -> list[tuple[int, int, int, bytes]]:
     """(stamp, sender, order, packet) of every packet of a process's own tlog."""
-    out: list[tuple[int, int, int, bytes]] = []
-    pos = 0
-    k = 0
-    while pos + 8 < len(data):
-        (stamp,) = struct.unpack(">Q", data[pos : pos + 8])
-        pos += 8
-        length = _packet_length(data, pos)
-        out.append((stamp, sender, k, data[pos : pos + length]))
-        pos += length
-        k += 1
-    return out
-
-
-def _packet_length(data: bytes, pos: int) -> int:
-    """Length of the MAVLink packet starting at ``pos`` (v1 or v2, signed or not)."""
-    if data[pos] == 0xFD:
-        signed = data[pos + 2] & 0x01
-        return 10 + data[pos + 1] + 2 + (13 if signed else 0)
-    return 6 + data[pos + 1] + 2
+    return [(stamp, sender, k, packet) for k, (stamp, packet) in enumerate(split_tlog(data))]
