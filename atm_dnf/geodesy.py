@@ -1,4 +1,4 @@
-"""Frames and units at the JSBSim boundary: the only module that knows feet, knots and lat/lon.
+"""The scenario's local NED frame <-> WGS-84 geodetic (the frames at the JSBSim boundary).
 
 The scenario's local frame is NED around the geodetic origin ``(lat0, lon0, h0)``
 of ``[world]``. North and east are the exact WGS-84 tangent plane at the
@@ -8,7 +8,8 @@ plane's own down axis would drop away from the curved earth by ``d^2 / 2R``,
 about 200 m at 50 km). The inverse is solved by fixed-point iteration on the
 horizontal coordinates and is exact to well below a millimetre.
 
-Everything else in the project is SI; JSBSim speaks feet, knots and degrees.
+Everything else in the project is SI and local NED; JSBSim speaks geodetic
+degrees (here) and feet and knots (:mod:`atm_dnf.units`).
 """
 
 from __future__ import annotations
@@ -21,34 +22,9 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
-FT_M = 0.3048  # [m / ft] exact
-KT_MPS = 1852.0 / 3600.0  # [m/s / kt] exact
-LBF_N = 4.4482216152605  # [N / lbf]
-G0_MPS2 = 9.80665  # [m/s^2] standard gravity
-
 WGS84_A_M = 6378137.0  # [m] semi-major axis
 WGS84_F = 1.0 / 298.257223563  # flattening
 WGS84_E2 = WGS84_F * (2.0 - WGS84_F)  # first eccentricity squared
-
-
-def ft_to_m(value_ft: ArrayLike) -> FloatArray:
-    """Feet -> metres."""
-    return np.asarray(value_ft, dtype=float) * FT_M
-
-
-def m_to_ft(value_m: ArrayLike) -> FloatArray:
-    """Metres -> feet."""
-    return np.asarray(value_m, dtype=float) / FT_M
-
-
-def kt_to_mps(value_kt: ArrayLike) -> FloatArray:
-    """Knots -> metres per second."""
-    return np.asarray(value_kt, dtype=float) * KT_MPS
-
-
-def mps_to_kt(value_mps: ArrayLike) -> FloatArray:
-    """Metres per second -> knots."""
-    return np.asarray(value_mps, dtype=float) / KT_MPS
 
 
 def geodetic_to_ecef(lat_deg: ArrayLike, lon_deg: ArrayLike, h_m: ArrayLike) -> FloatArray:

@@ -9,17 +9,22 @@ What every model must do (tolerances are named below and hold for both):
 - step responses: speed, azimuth and elevation commands reach their targets
   within a stated time and tolerance;
 - limits: with commands far outside the envelope, speed, bank, elevation and
-  turn rate stay within it.
+  turn rate stay within it;
+- the template method: no FlightModel subclass anywhere in the package overrides
+  ``step`` or ``reset`` (models implement the hooks), and one that tries is refused.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
+import pkgutil
 from collections.abc import Callable
 
 import numpy as np
 import pytest
 
+import atm_dnf
 from atm_dnf.aircraft_profiles import envelope_of_profiles, load_profile
 from atm_dnf.dynamics.base import FlightModel
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
@@ -204,3 +209,33 @@ def test_envelope_limits_respected(make: Callable[[int], FlightModel]) -> None:
     mean_rate = np.abs(az[per_second:] - az[:-per_second])  # [rad per 1 s]
     assert mean_rate.max() < TURN_RATE_OVERSHOOT * env.max_turn_rate_radps[0]
     assert model.last_saturated.all()
+
+
+def _all_subclasses(cls: type) -> list[type]:
+    out = []
+    for sub in cls.__subclasses__():
+        out += [sub, *_all_subclasses(sub)]
+    return out
+
+
+def test_no_flight_model_overrides_the_template_methods() -> None:
+    """Every module of the package imported, every FlightModel subclass found:
+    none defines ``step`` or ``reset``; each implements ``_advance``."""
+    for info in pkgutil.walk_packages(atm_dnf.__path__, "atm_dnf."):
+        if not info.name.endswith("__main__"):
+            importlib.import_module(info.name)
+    subclasses = _all_subclasses(FlightModel)
+    names = {cls.__qualname__ for cls in subclasses}
+    assert {"KinematicModel", "JSBSimModel", "RecordingKinematicModel"} <= names
+    for cls in subclasses:
+        assert cls.step is FlightModel.step, cls
+        assert cls.reset is FlightModel.reset, cls
+        assert cls._advance is not FlightModel._advance, cls
+
+
+def test_a_model_that_overrides_step_is_refused() -> None:
+    with pytest.raises(TypeError, match=r"overrides FlightModel\.step"):
+
+        class Bypass(KinematicModel):
+            def step(self, commands: Commands, dt_s: float) -> FleetState:  # type: ignore[misc]
+                return self.state

@@ -1,4 +1,4 @@
-"""Geodesy at the JSBSim boundary: WGS-84 round trips, a hand-computed point, units."""
+"""Geodesy at the JSBSim boundary: WGS-84 round trips, a hand-computed point."""
 
 from __future__ import annotations
 
@@ -8,17 +8,11 @@ import numpy as np
 import pytest
 
 from atm_dnf.geodesy import (
-    FT_M,
-    KT_MPS,
     WGS84_A_M,
     FastLocalFrame,
     LocalFrame,
     ecef_to_geodetic,
-    ft_to_m,
     geodetic_to_ecef,
-    kt_to_mps,
-    m_to_ft,
-    mps_to_kt,
 )
 
 ROUND_TRIP_TOL_M = 1e-6  # [m]
@@ -29,13 +23,6 @@ HAND_TOL_M = 1e-6  # [m]
 def _raise_on_fp_errors():
     with np.errstate(all="raise"):
         yield
-
-
-def test_unit_constants_are_exact() -> None:
-    assert FT_M == 0.3048
-    assert KT_MPS == pytest.approx(0.514444444, abs=1e-9)
-    assert float(ft_to_m(m_to_ft(1234.5))) == pytest.approx(1234.5, abs=1e-12)
-    assert float(kt_to_mps(mps_to_kt(51.0))) == pytest.approx(51.0, abs=1e-12)
 
 
 def test_ecef_round_trip() -> None:

@@ -27,8 +27,9 @@ from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem, render_system
 from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, JSBSimAircraft, TrimRequest, quiet_jsbsim
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
-from atm_dnf.geodesy import FT_M, LocalFrame
+from atm_dnf.geodesy import LocalFrame
 from atm_dnf.state import Commands, FleetState
+from atm_dnf.units import ft_to_m
 from autopilot import AirframeState, Autopilot, Targets, TrimPoint
 from autopilot.pid import wrap_pi
 
@@ -99,7 +100,7 @@ def fly_side_by_side(
             north_m=0.0,
             east_m=0.0,
             down_m=0.0,
-            airspeed_mps=before["velocities/vt-fps"] * FT_M,
+            airspeed_mps=ft_to_m(before["velocities/vt-fps"]),
             gamma_rad=before["flight-path/gamma-rad"],
             course_rad=wrap_pi(before["flight-path/psi-gt-rad"]),
             bank_rad=fdm["attitude/phi-rad"],

@@ -1,16 +1,39 @@
 """The FlightModel interface shared by the kinematic and the JSBSim model.
 
-Like scipy's ``OdeSolver``, the public :meth:`FlightModel.step` does the
-bookkeeping (shape checks, envelope clipping for the ``flyable`` policy, finite
-checks) and subclasses implement only :meth:`FlightModel._advance`. The same
-contract test suite (``tests/test_flight_model_contract.py``) runs on every
-subclass.
+A template method, like scipy's ``OdeSolver``: the public :meth:`FlightModel.reset`
+and :meth:`FlightModel.step` do the bookkeeping and are never overridden (a
+subclass that defines either is refused when its class is created); models
+implement hooks only:
+
+========================  ====================================================
+hook                      called by ``step``
+========================  ====================================================
+``_hold(commands)``       once per distinct ``Commands`` object, after its
+                          shapes and values were checked (a planner holds one
+                          object between its ticks, so this runs at the planner
+                          rate: the place for per-command work)
+``_check_step(dt_s)``     once per distinct step length, after it was found
+                          positive and finite (model-specific rules)
+``_advance(commands,      every step: advance the fleet; the base then checks
+dt_s)``                   the new state for NaN and infinity
+========================  ====================================================
+
+plus ``_reset(initial)`` (called by ``reset``). A model clips commands to its
+envelope in its own hooks, because where a limit applies is the model's
+business: the kinematic model clips against its state at every step
+(:func:`clip_to_envelope`), the JSBSim model clips the static limits once per
+held command and lets its autopilot apply the time-dependent ones. Either sets
+:attr:`FlightModel.last_saturated`. A ``Commands`` object is a value: once
+given to ``step`` its arrays must not be changed in place. The same contract
+test suite (``tests/test_flight_model_contract.py``) runs on every subclass.
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any, final
 
 import numpy as np
 
@@ -120,17 +143,30 @@ def clip_to_envelope(
 class FlightModel(ABC):
     """A fleet of N aircraft advanced by the paper's commands.
 
-    Subclasses implement :meth:`_reset` and :meth:`_advance`. Callers use
-    :meth:`reset` once, then :meth:`step` repeatedly.
+    Subclasses implement the hooks :meth:`_reset` and :meth:`_advance` (and, when
+    they need them, :meth:`_hold` and :meth:`_check_step`); :meth:`reset` and
+    :meth:`step` are final. Callers use :meth:`reset` once, then :meth:`step`
+    repeatedly.
 
     Parameters
     ----------
     n_agents : int
         Number of aircraft N.
     envelope : Envelope or None
-        When given (``flyable`` policy), commands are clipped to it before
-        the model sees them.
+        When given (``flyable`` policy), the model flies commands clipped to it.
     """
+
+    #: The template methods; a subclass that defines one is refused.
+    _FINAL = ("reset", "step")
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        overridden = [name for name in FlightModel._FINAL if name in vars(cls)]
+        if overridden:
+            raise TypeError(
+                f"{cls.__qualname__} overrides FlightModel.{overridden[0]}: implement the "
+                "hooks (_reset, _hold, _check_step, _advance) instead"
+            )
 
     def __init__(self, n_agents: int, envelope: Envelope | None = None) -> None:
         if envelope is not None and envelope.n_agents != n_agents:
@@ -139,6 +175,8 @@ class FlightModel(ABC):
         self.envelope = envelope
         self._state: FleetState | None = None
         self.last_saturated: BoolArray = np.zeros(n_agents, dtype=bool)
+        self._held: Commands | None = None  # the last Commands object step() accepted
+        self._dt_checked = math.nan  # the last step length step() accepted
 
     @property
     def state(self) -> FleetState:
@@ -147,6 +185,7 @@ class FlightModel(ABC):
             raise RuntimeError("FlightModel.reset() must be called before use")
         return self._state
 
+    @final
     def reset(self, initial: FleetState) -> FleetState:
         """Place the fleet at ``initial`` and return the state actually reached.
 
@@ -155,12 +194,15 @@ class FlightModel(ABC):
         """
         if initial.n_agents != self.n_agents:
             raise ValueError(f"initial: expected {self.n_agents} aircraft, got {initial.n_agents}")
+        self._held = None
+        self._dt_checked = math.nan
+        self.last_saturated = np.zeros(self.n_agents, dtype=bool)
         state = self._reset(initial.copy())
         self._check_finite(state)
         self._state = state
-        self.last_saturated = np.zeros(self.n_agents, dtype=bool)
         return state
 
+    @final
     def step(self, commands: Commands, dt_s: float) -> FleetState:
         """Hold ``commands`` for ``dt_s`` seconds and return the new state.
 
@@ -168,36 +210,43 @@ class FlightModel(ABC):
         ----------
         commands : Commands
             Shape (N,) speeds [m/s] and (N, 3) rates [rad/s]; must be finite.
+            Checked once per distinct object (do not change its arrays in place).
         dt_s : float
-            Step length [s], > 0.
+            Step length [s], > 0 (and whatever the model requires, e.g. whole
+            JSBSim periods). Checked once per distinct value.
 
         Raises
         ------
+        ValueError
+            If a shape or the step length is wrong.
         FlightModelFailure
-            If the model produces a non-finite state, or a subclass detects a
-            physical failure.
+            If a command is not finite, the model produces a non-finite state,
+            or the model detects a physical failure.
         """
-        check_shape("commands.u_mps", commands.u_mps, (self.n_agents,))
-        check_shape("commands.omega_radps", commands.omega_radps, (self.n_agents, 3))
-        if not (dt_s > 0.0 and np.isfinite(dt_s)):
-            raise ValueError(f"dt_s: expected a positive finite step, got {dt_s}")
-        if not (np.all(np.isfinite(commands.u_mps)) and np.all(np.isfinite(commands.omega_radps))):
-            bad = int(
-                np.flatnonzero(
-                    ~np.isfinite(commands.u_mps)
-                    | ~np.all(np.isfinite(commands.omega_radps), axis=1)
-                )[0]
-            )
-            raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
-        state = self.state
-        if self.envelope is not None:
-            clipped = clip_to_envelope(commands, state, self.envelope, dt_s)
-            commands = clipped.commands
-            self.last_saturated = clipped.saturated
+        if self._state is None:
+            raise RuntimeError("FlightModel.reset() must be called before use")
+        if commands is not self._held:
+            self._check_commands(commands)
+            self._hold(commands)
+            self._held = commands
+        if dt_s != self._dt_checked:
+            if not (dt_s > 0.0 and math.isfinite(dt_s)):
+                raise ValueError(f"dt_s: expected a positive finite step, got {dt_s}")
+            self._check_step(dt_s)
+            self._dt_checked = dt_s
         new_state = self._advance(commands, dt_s)
         self._check_finite(new_state)
         self._state = new_state
         return new_state
+
+    def _check_commands(self, commands: Commands) -> None:
+        """Shapes (N,) and (N, 3), finite values; raises ValueError / FlightModelFailure."""
+        check_shape("commands.u_mps", commands.u_mps, (self.n_agents,))
+        check_shape("commands.omega_radps", commands.omega_radps, (self.n_agents, 3))
+        if not (np.isfinite(commands.u_mps).all() and np.isfinite(commands.omega_radps).all()):
+            finite = np.isfinite(commands.u_mps) & np.isfinite(commands.omega_radps).all(axis=1)
+            bad = int(np.flatnonzero(~finite)[0])
+            raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
 
     def set_active(self, active: BoolArray) -> None:
         """Mark which aircraft are still in the encounter, shape (N,).
@@ -212,6 +261,13 @@ class FlightModel(ABC):
 
     @staticmethod
     def _check_finite(state: FleetState) -> None:
+        """Raise ``non_finite`` naming the first aircraft with a NaN or infinite state."""
+        if (
+            np.isfinite(state.position_m).all()
+            and np.isfinite(state.orientation_rad).all()
+            and np.isfinite(state.speed_mps).all()
+        ):
+            return
         finite = (
             np.all(np.isfinite(state.position_m), axis=1)
             & np.all(np.isfinite(state.orientation_rad), axis=1)
@@ -223,11 +279,21 @@ class FlightModel(ABC):
 
     @abstractmethod
     def _reset(self, initial: FleetState) -> FleetState:
-        """Subclass hook: initialise internal state from ``initial``."""
+        """Hook: initialise internal state from ``initial``; return the state reached."""
+
+    def _hold(self, commands: Commands) -> None:
+        """Hook: a new, checked ``Commands`` object will be flown (default: nothing)."""
+
+    def _check_step(self, dt_s: float) -> None:
+        """Hook: raise ValueError if the model cannot step by ``dt_s`` (> 0, finite)."""
 
     @abstractmethod
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
-        """Subclass hook: advance by ``dt_s`` with already-checked commands."""
+        """Hook: advance by ``dt_s`` with checked commands; return the new state.
+
+        ``commands`` is the object last given to :meth:`_hold`. The model clips it
+        to ``self.envelope`` as it sees fit and sets ``self.last_saturated``.
+        """
 
     def diagnostics(self) -> dict[str, FloatArray]:
         """Per-aircraft diagnostics of the last step, unit-named columns of shape (N,).

@@ -35,7 +35,7 @@ from atm_dnf.dynamics.jsbsim_fdm import (
     quiet_jsbsim,
 )
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
-from atm_dnf.geodesy import FT_M
+from atm_dnf.units import ft_to_m
 
 
 @dataclass(frozen=True)
@@ -119,12 +119,12 @@ def mean_accel(
     if trimmed is None:
         return math.nan
     ac = trimmed[0]
-    v0 = ac.fdm["velocities/vt-fps"] * FT_M
+    v0 = ft_to_m(ac.fdm["velocities/vt-fps"])
     for path in [f"fcs/throttle-cmd-norm[{i}]" for i in range(ac.n_engines)]:
         ac.fdm[path] = throttle
     for _ in range(round(seconds * JSBSIM_HZ)):
         ac.run()
-    return (ac.fdm["velocities/vt-fps"] * FT_M - v0) / seconds
+    return (ft_to_m(ac.fdm["velocities/vt-fps"]) - v0) / seconds
 
 
 def measure(

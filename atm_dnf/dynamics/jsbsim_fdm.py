@@ -2,7 +2,9 @@
 
 Where it sits: :class:`~atm_dnf.dynamics.jsbsim_model.JSBSimModel` owns N of
 these. Everything here is in JSBSim's own units except what :meth:`read`
-returns (SI, through :mod:`atm_dnf.geodesy`). Every property used is checked
+and :meth:`trim` return: the trim result is SI (through :mod:`atm_dnf.units`), and
+:meth:`JSBSimAircraft.read` returns an :class:`FdmSample`, whose fields are named
+with their units. Every property used is checked
 once with ``hasNode`` after loading (a misspelt write would otherwise be
 accepted silently) and then accessed through cached property nodes (20-40 %
 faster than ``fdm[path]``).
@@ -12,32 +14,63 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jsbsim
 
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
-from atm_dnf.geodesy import FT_M, KT_MPS, m_to_ft
+from atm_dnf.units import ft_to_m, m_to_ft, mps_to_kt
 
 #: JSBSim's physics rate [Hz].
 JSBSIM_HZ = 120
 
-#: Properties read every autopilot tick, in the order of :class:`RawState`.
-READ_PROPERTIES = (
-    "position/lat-geod-deg",
-    "position/long-gc-deg",
-    "position/h-sl-meters",
-    "position/h-agl-ft",
-    "velocities/vt-fps",
-    "flight-path/gamma-rad",
-    "flight-path/psi-gt-rad",
-    "attitude/phi-rad",
-    "attitude/theta-rad",
-    "velocities/p-rad_sec",
-    "velocities/q-rad_sec",
-    "velocities/r-rad_sec",
-    "aero/alpha-rad",
-    "aero/beta-rad",
-)
+
+class FdmSample(NamedTuple):
+    """One FDM's state, read by :meth:`JSBSimAircraft.read` (JSBSim's units, named in
+    each field; the property of each field is in :data:`SAMPLE_PROPERTIES`).
+
+    A tuple, so that building one per aircraft per step costs one allocation and
+    ``sum(sample)`` tests every value for NaN and infinity at once; read it by name.
+    """
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    agl_ft: float
+    airspeed_fps: float
+    gamma_rad: float
+    course_rad: float
+    bank_rad: float
+    pitch_rad: float
+    p_radps: float
+    q_radps: float
+    r_radps: float
+    alpha_rad: float
+    beta_rad: float
+
+
+#: FdmSample field -> the JSBSim property it is read from.
+SAMPLE_PROPERTIES: dict[str, str] = {
+    "lat_deg": "position/lat-geod-deg",
+    "lon_deg": "position/long-gc-deg",
+    "alt_m": "position/h-sl-meters",
+    "agl_ft": "position/h-agl-ft",
+    "airspeed_fps": "velocities/vt-fps",  # true airspeed
+    "gamma_rad": "flight-path/gamma-rad",
+    "course_rad": "flight-path/psi-gt-rad",  # course over ground, [0, 2 pi)
+    "bank_rad": "attitude/phi-rad",
+    "pitch_rad": "attitude/theta-rad",
+    "p_radps": "velocities/p-rad_sec",
+    "q_radps": "velocities/q-rad_sec",
+    "r_radps": "velocities/r-rad_sec",
+    "alpha_rad": "aero/alpha-rad",
+    "beta_rad": "aero/beta-rad",
+}
+if tuple(SAMPLE_PROPERTIES) != FdmSample._fields:  # one table: a field without a property fails
+    raise RuntimeError("SAMPLE_PROPERTIES must name FdmSample's fields, in their order")
+
+#: The properties behind an FdmSample, in its field order.
+READ_PROPERTIES = tuple(SAMPLE_PROPERTIES.values())
 
 #: Initial-condition and trim properties (written once).
 IC_PROPERTIES = (
@@ -233,8 +266,8 @@ class JSBSimAircraft:
         fdm = self.fdm
         fdm["ic/lat-geod-deg"] = request.lat_deg
         fdm["ic/long-gc-deg"] = request.lon_deg
-        fdm["ic/h-sl-ft"] = float(m_to_ft(request.alt_m))
-        fdm["ic/vt-kts"] = request.airspeed_mps / KT_MPS
+        fdm["ic/h-sl-ft"] = m_to_ft(request.alt_m)
+        fdm["ic/vt-kts"] = mps_to_kt(request.airspeed_mps)
         fdm["ic/psi-true-deg"] = math.degrees(request.course_rad)
         fdm["ic/gamma-deg"] = math.degrees(request.gamma_rad)
         if not fdm.run_ic():
@@ -254,12 +287,12 @@ class JSBSimAircraft:
             alpha_rad=fdm["aero/alpha-rad"],
             theta_rad=fdm["attitude/theta-rad"],
             gamma_rad=fdm["flight-path/gamma-rad"],
-            airspeed_mps=fdm["velocities/vt-fps"] * FT_M,
+            airspeed_mps=ft_to_m(fdm["velocities/vt-fps"]),
         )
 
-    def read_raw(self) -> list[float]:
-        """Current values of :data:`READ_PROPERTIES`, JSBSim units."""
-        return [f() for f in self._read]
+    def read(self) -> FdmSample:
+        """The current state (the values of :data:`READ_PROPERTIES`)."""
+        return FdmSample._make([f() for f in self._read])
 
     def write(self, elevator: float, aileron: float, rudder: float, throttle: float) -> None:
         """Write normalised control commands (throttle to every engine)."""

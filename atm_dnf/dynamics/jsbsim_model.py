@@ -3,19 +3,25 @@
 Pipeline position: ``Commands (u, omega) -> autopilot (at autopilot_hz) -> fcs/* ->
 FGFDMExec x N (at 120 Hz) -> FleetState``.
 
-Two implementations of the same autopilot (:mod:`autopilot`) can fly:
+Two implementations of the same autopilot (:mod:`autopilot`) can fly, as the
+two strategies of :mod:`atm_dnf.dynamics.jsbsim_backends`:
 
 - ``autopilot_backend = "jsbsim"`` (the default): the laws as a JSBSim system
   (``autopilot/jsbsim_autopilot.xml``, :mod:`atm_dnf.dynamics.jsbsim_autopilot`),
   executed by JSBSim inside ``run()`` of the frames ``k % (120 / autopilot_hz)
   == 0`` (k counted from the reset). Python sets three targets per aircraft
-  when a new command arrives and reads the state at the end of each step. For
-  4 c172p the frames then cost about 40 % more than bare JSBSim's (measured in
-  ``benchmarks/bench_jsbsim.py``'s setting; the Python autopilot: about 80 %).
+  when a new command arrives and reads the state at the end of each step.
 - ``autopilot_backend = "python"``: :class:`autopilot.Autopilot` runs in Python
   before the JSBSim frames ``k % (120 / autopilot_hz) == 0``, reading the
   airframe state and writing the surface commands itself. It is the reference
   the system is tested equal to, and the only one with position feedback.
+
+The model implements :class:`~atm_dnf.dynamics.base.FlightModel`'s hooks:
+``_hold`` clips each new command to the envelope's static limits as one (N, 3)
+table and hands the targets to the backend, ``_check_step`` accepts whole JSBSim
+periods, ``_advance`` flies the frames, reads every aircraft once
+(:class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample`, by name) and checks it
+(:mod:`atm_dnf.dynamics.jsbsim_failures`).
 
 The commands are *targets*: ``u`` for the true airspeed, ``omega[:, 1]`` for
 the flight-path-angle rate and ``omega[:, 2]`` for the course rate. The
@@ -48,16 +54,23 @@ the stall angle, or airspeed below 0.9 of the minimum), ``loss_of_control``
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from atm_dnf.aircraft_profiles import AircraftProfile, profiles_for_agents
 from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
-from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem
+from atm_dnf.dynamics.jsbsim_backends import (
+    BACKENDS,
+    AutopilotBackend,
+    AutopilotSetup,
+    airframe_of,
+)
+from atm_dnf.dynamics.jsbsim_failures import FailureThresholds, check_samples
 from atm_dnf.dynamics.jsbsim_fdm import (
     JSBSIM_HZ,
+    FdmSample,
     JSBSimAircraft,
     ModelSetupError,
     TrimError,
@@ -66,7 +79,7 @@ from atm_dnf.dynamics.jsbsim_fdm import (
 )
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
 from atm_dnf.errors import InputError, problem
-from atm_dnf.geodesy import FT_M, FastLocalFrame, LocalFrame
+from atm_dnf.geodesy import FastLocalFrame, LocalFrame
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import (
     AZIMUTH,
@@ -76,13 +89,13 @@ from atm_dnf.state import (
     Envelope,
     FleetState,
     FloatArray,
-    check_shape,
 )
-from autopilot import AirframeState, Autopilot, AutopilotGains, Targets, TrimPoint
+from atm_dnf.units import ft_to_m
+from autopilot import AutopilotGains, TrimPoint
 from autopilot.pid import wrap_pi
 
 #: Values of ``autopilot_backend``.
-AUTOPILOT_BACKENDS = ("jsbsim", "python")
+AUTOPILOT_BACKENDS = tuple(BACKENDS)
 
 
 @dataclass(frozen=True)
@@ -94,7 +107,7 @@ class TrackingDiagnostics:
     Attributes
     ----------
     speed_cmd_mps, elevation_rate_cmd_radps, azimuth_rate_cmd_radps : ndarray
-        The commands the model received (after the base class's envelope clip).
+        The commands flown (after the model's clip to the envelope's static limits).
     speed_ref_mps, elevation_ref_rad, azimuth_ref_rad : ndarray
         The autopilot's integrated references.
     bank_cmd_rad : ndarray
@@ -149,7 +162,7 @@ def _resolve_backend(requested: str | None, position_feedback: bool) -> str:
         raise ValueError(
             f"autopilot_backend: expected one of {AUTOPILOT_BACKENDS}, got {requested!r}"
         )
-    if requested == "jsbsim" and position_feedback:
+    if position_feedback and not BACKENDS[requested].position_feedback:
         raise ValueError(
             'autopilot_backend: position feedback is implemented by the "python" autopilot only'
         )
@@ -198,8 +211,6 @@ class JSBSimModel(FlightModel):
         self.frame = frame
         self._fast_frame = FastLocalFrame(frame)
         self.autopilot_hz = autopilot_hz
-        self._decimation = JSBSIM_HZ // autopilot_hz
-        self._ap_dt = 1.0 / autopilot_hz
         self.default_speed_mps = (
             [p.envelope.cruise_speed_mps for p in self.profiles]
             if default_speed_mps is None
@@ -215,24 +226,22 @@ class JSBSimModel(FlightModel):
         self.autopilot_backend = _resolve_backend(
             autopilot_backend, any(g.position_feedback for g in self._gains)
         )
+        #: Where the autopilots run (the strategy named by ``autopilot_backend``).
+        self.backend: AutopilotBackend = BACKENDS[self.autopilot_backend](
+            JSBSIM_HZ // autopilot_hz, self._fast_frame, self._read_fleet
+        )
         self.aircraft: list[JSBSimAircraft] = []
-        self.autopilots: list[Autopilot] = []  # the Python backend's
-        self.systems: list[AutopilotSystem] = []  # the JSBSim backend's
-        self._runs: list[Callable[[], bool]] = []
         self.trim_log: list[str] = []
-        self._tick = 0  # JSBSim steps since the reset
-        self._raw: list[list[float]] = []
-        self._raw_fresh = False  # _raw is the FDMs' current state
-        # Failure thresholds in JSBSim units, per aircraft: (min h-agl [ft], stall alpha
-        # [rad], min airspeed [ft/s], max |bank| [rad], min pitch, max pitch [rad]).
-        self._failure = [
-            (
-                p.failure.min_agl_m / FT_M,
-                p.failure.stall_alpha_rad,
-                p.failure.min_speed_fraction * p.envelope.min_speed_mps / FT_M,
-                p.failure.max_bank_rad,
-                p.failure.min_pitch_rad,
-                p.failure.max_pitch_rad,
+        self._samples: list[FdmSample] = []  # every aircraft's state after the last read
+        self._thresholds = [
+            FailureThresholds.from_si(
+                min_agl_m=p.failure.min_agl_m,
+                stall_alpha_rad=p.failure.stall_alpha_rad,
+                min_speed_fraction=p.failure.min_speed_fraction,
+                min_speed_mps=p.envelope.min_speed_mps,
+                max_bank_rad=p.failure.max_bank_rad,
+                min_pitch_rad=p.failure.min_pitch_rad,
+                max_pitch_rad=p.failure.max_pitch_rad,
             )
             for p in self.profiles
         ]
@@ -244,11 +253,10 @@ class JSBSimModel(FlightModel):
                 np.column_stack([envelope.min_speed_mps, -lim_el, -lim_az]),
                 np.column_stack([envelope.max_speed_mps, lim_el, lim_az]),
             )
-        self._held: Commands | None = None  # the last Commands object given to step()
-        self._held_clipped = Commands.zeros(self.n_agents)
-        self._held_saturated = np.zeros(self.n_agents, dtype=bool)
-        self._targets: list[Targets] = []
-        self._dt_checked = math.nan  # the last step length found to be whole JSBSim periods
+        self._n_frames = 0  # JSBSim frames per step of the accepted length
+        self._held_clipped = Commands.zeros(self.n_agents)  # the held command, as flown
+        self._held_saturated = np.zeros(self.n_agents, dtype=bool)  # ... shaped by a limit
+        self._env_saturated = np.zeros(self.n_agents, dtype=bool)  # the autopilots' flags
         self._saturation_stale = True  # last_saturated needs recomputing
         self._tracking_commands: Commands | None = None
 
@@ -313,13 +321,10 @@ class JSBSimModel(FlightModel):
     def _reset(self, initial: FleetState) -> FleetState:
         self.close()
         log = quiet_jsbsim()
-        self._tick = 0
         self.aircraft = []
-        self.autopilots = []
-        self.systems = []
-        on_jsbsim = self.autopilot_backend == "jsbsim"
+        backend = self.backend
         # The private model copy is only read while loading: delete it right away.
-        with PrivateModels(with_autopilot=on_jsbsim) as models:
+        with PrivateModels(with_autopilot=backend.installs_system) as models:
             for i, profile in enumerate(self.profiles):
                 try:
                     self.aircraft.append(
@@ -333,7 +338,7 @@ class JSBSimModel(FlightModel):
                 except ModelSetupError as err:
                     raise FlightModelFailure("trim_failure", i, str(err)) from err
         lat, lon, alt = self.frame.ned_to_geodetic(initial.position_m)
-        trim_points: list[TrimPoint] = []
+        setups: list[AutopilotSetup] = []
         for i, (ac, profile) in enumerate(zip(self.aircraft, self.profiles, strict=True)):
             speed = float(initial.speed_mps[i])
             if not speed > 0.0:
@@ -359,87 +364,48 @@ class JSBSimModel(FlightModel):
                 ) from err
             self.trim_log.extend(log.records)
             log.records.clear()
-            trim_points.append(
-                TrimPoint(
-                    speed_mps=trim.airspeed_mps,
-                    gamma_rad=trim.gamma_rad,
-                    alpha_rad=trim.alpha_rad,
-                    throttle=trim.throttle,
-                    elevator=0.0,
-                    aileron=trim.aileron,
-                    rudder=trim.rudder,
-                )
+            trim_point = TrimPoint(
+                speed_mps=trim.airspeed_mps,
+                gamma_rad=trim.gamma_rad,
+                alpha_rad=trim.alpha_rad,
+                throttle=trim.throttle,
+                elevator=0.0,
+                aileron=trim.aileron,
+                rudder=trim.rudder,
             )
-        self._raw = [ac.read_raw() for ac in self.aircraft]
-        for i, (ac, profile, trim_point) in enumerate(
-            zip(self.aircraft, self.profiles, trim_points, strict=True)
-        ):
-            limits = profile.autopilot_limits()
-            if on_jsbsim:
-                system = AutopilotSystem(ac.fdm)
-                system.engage(
-                    self._gains[i],
-                    limits,
-                    trim_point,
-                    self._decimation,
-                    1.0 / JSBSIM_HZ,
-                    self._airframe(i),
-                )
-                self.systems.append(system)
-            else:
-                autopilot = Autopilot(self._gains[i], limits, trim_point)
-                autopilot.reset(self._airframe(i))
-                self.autopilots.append(autopilot)
-        self._runs = [ac.run for ac in self.aircraft]
-        self._raw_fresh = True
-        self._check_failures()
+            setups.append(AutopilotSetup(self._gains[i], profile.autopilot_limits(), trim_point))
+        samples = [ac.read() for ac in self.aircraft]
+        backend.engage(self.aircraft, setups, [airframe_of(s, self._fast_frame) for s in samples])
+        self._read_fleet()
         state = self._fleet_state(initial.active)
-        self._held = None
+        self._env_saturated = np.zeros(self.n_agents, dtype=bool)
         self._saturation_stale = True
         self._tracking_commands = Commands(state.speed_mps.copy(), np.zeros((self.n_agents, 3)))
         return state
 
-    # --- stepping -----------------------------------------------------------------------
+    # --- stepping (the hooks of FlightModel.step) -----------------------------------------
 
-    def step(self, commands: Commands, dt_s: float) -> FleetState:
-        """Hold ``commands`` for ``dt_s`` (a whole number of 1/120 s) and return the new state.
-
-        Same contract as :meth:`FlightModel.step`, with two differences of
-        mechanism (not of meaning). Commands are checked (shapes, finite values)
-        and clipped to the envelope's static limits (speed range, flight-path and
-        turn-rate limits) once per distinct ``Commands`` object, since a planner
-        holds one between its ticks. The time-dependent limits (acceleration,
-        flight-path range) are applied by the autopilot's reference at the
-        autopilot rate; clipping the speed against the lagging airspeed at every
-        1/120 s step, as the base class does for the kinematic model, would hold
-        the command a hair above the airspeed and never let the aircraft
-        accelerate at its limit. ``last_saturated`` is True where any envelope
-        limit shaped the command flown during this step.
-        """
-        if self._state is None:
-            raise RuntimeError("FlightModel.reset() must be called before use")
-        if commands is not self._held:
-            self._hold(commands)
-        if dt_s != self._dt_checked:
-            n_sub = round(dt_s * JSBSIM_HZ) if math.isfinite(dt_s) else 0
-            if n_sub < 1 or abs(n_sub - dt_s * JSBSIM_HZ) > 1e-6:
-                raise ValueError(
-                    f"dt_s: expected a whole number of JSBSim periods (1/{JSBSIM_HZ} s), got {dt_s}"
-                )
-            self._dt_checked = dt_s
-        state = self._advance(self._held_clipped, dt_s)
-        self._state = state
-        return state
+    def _check_step(self, dt_s: float) -> None:
+        """A step is a whole number of JSBSim periods (1/120 s)."""
+        n_frames = round(dt_s * JSBSIM_HZ)
+        if n_frames < 1 or abs(n_frames - dt_s * JSBSIM_HZ) > 1e-6:
+            raise ValueError(
+                f"dt_s: expected a whole number of JSBSim periods (1/{JSBSIM_HZ} s), got {dt_s}"
+            )
+        self._n_frames = n_frames
 
     def _hold(self, commands: Commands) -> None:
-        """Check, clip and convert a new command (once per planner tick)."""
+        """Clip a new command to the envelope's static limits and hand it to the autopilots.
+
+        Speed range, flight-path-rate and turn-rate limits are applied here, once
+        per held command; the time-dependent limits (acceleration, flight-path
+        range) are applied by the autopilot's reference at the autopilot rate:
+        clipping the speed against the lagging airspeed at every 1/120 s step, as
+        the kinematic model does, would hold the command a hair above the
+        airspeed and never let the aircraft accelerate at its limit. The bank
+        rate is not flown (bank follows the turn rate).
+        """
         n = self.n_agents
-        check_shape("commands.u_mps", commands.u_mps, (n,))
-        check_shape("commands.omega_radps", commands.omega_radps, (n, 3))
-        if not (np.isfinite(commands.u_mps).all() and np.isfinite(commands.omega_radps).all()):
-            finite = np.isfinite(commands.u_mps) & np.isfinite(commands.omega_radps).all(axis=1)
-            bad = int(np.flatnonzero(~finite)[0])
-            raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
         # One (N, 3) table of the flown targets (speed, flight-path rate, course rate),
         # clipped against (N, 3) bounds made once: a handful of numpy calls per tick.
         flown = np.empty((n, 3))
@@ -457,187 +423,65 @@ class JSBSimModel(FlightModel):
         w[:, ELEVATION:] = clipped[:, 1:]
         if self.envelope is None:
             w[:, BANK] = commands.omega_radps[:, BANK]
-        self._held = commands
         self._saturation_stale = True
         self._held_clipped = Commands(u, w)
-        rows = clipped.tolist()
-        if self.systems:
-            for system, (speed, gamma_rate, course_rate) in zip(self.systems, rows, strict=True):
-                system.set_targets(speed, gamma_rate, course_rate)
-        else:
-            self._targets = [Targets(*row) for row in rows]
+        self.backend.set_targets(clipped.tolist())
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
-        if commands is not self._held_clipped:  # called directly, not through step()
-            self._hold(commands)
-            commands = self._held_clipped
-        n_sub = round(dt_s * JSBSIM_HZ)
-        if self.systems:
-            self._run_frames_with_system(n_sub)
-        else:
-            self._run_frames_with_python(n_sub)
-        self._raw = [ac.read_raw() for ac in self.aircraft]
-        self._raw_fresh = True
-        self._check_failures()
-        self._tracking_commands = commands
+        """Fly the held command for the accepted step; ``last_saturated`` is True where
+        an envelope limit shaped the command flown during it."""
+        backend = self.backend
+        backend.fly(self._n_frames, self._samples)
+        self._read_fleet()
+        self._tracking_commands = self._held_clipped
         # The latest autopilot update governs every JSBSim step until the next one.
-        if self.systems:
-            env_saturated = [s.envelope_saturated() for s in self.systems]
-            self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
-        elif self._saturation_stale:
-            env_saturated = [ap.diagnostics.envelope_saturated for ap in self.autopilots]
-            self.last_saturated = self._held_saturated | np.array(env_saturated, dtype=bool)
+        env_saturated = backend.envelope_saturated()
+        if env_saturated is not None:
+            self._env_saturated = env_saturated
+            self._saturation_stale = True
+        if self._saturation_stale:
+            self.last_saturated = self._held_saturated | self._env_saturated
             self._saturation_stale = False
         return self._fleet_state(self.state.active)
 
-    def _run_frames_with_system(self, n_sub: int) -> None:
-        """n_sub JSBSim frames of every aircraft; the autopilot runs inside JSBSim."""
-        runs = self._runs
-        for _ in range(n_sub):
-            for run in runs:
-                run()
-        self._tick += n_sub
-        self._raw_fresh = False
-
-    def _run_frames_with_python(self, n_sub: int) -> None:
-        """n_sub JSBSim frames of every aircraft, the Python autopilot before every
-        ``decimation``-th frame (failures checked there too)."""
-        targets = self._targets
-        aircraft = self.aircraft
-        autopilots = self.autopilots
-        for _ in range(n_sub):
-            if self._tick % self._decimation == 0:
-                if not self._raw_fresh:
-                    self._raw = [ac.read_raw() for ac in aircraft]
-                    self._check_failures()
-                for i, (ac, ap) in enumerate(zip(aircraft, autopilots, strict=True)):
-                    out = ap.update(targets[i], self._airframe(i), self._ap_dt)
-                    ac.write(out.elevator, out.aileron, out.rudder, out.throttle)
-                self._saturation_stale = True
-            for ac in aircraft:
-                ac.run()
-            self._tick += 1
-            self._raw_fresh = False
-
-    def _airframe(self, i: int) -> AirframeState:
-        raw = self._raw[i]
-        north, east, down = self._fast_frame.geodetic_to_ned(raw[0], raw[1], raw[2])
-        return AirframeState(
-            north_m=north,
-            east_m=east,
-            down_m=down,
-            airspeed_mps=raw[4] * FT_M,
-            gamma_rad=raw[5],
-            course_rad=wrap_pi(raw[6]),
-            bank_rad=raw[7],
-            pitch_rad=raw[8],
-            p_radps=raw[9],
-            q_radps=raw[10],
-            r_radps=raw[11],
-            alpha_rad=raw[12],
-            beta_rad=raw[13],
-        )
+    def _read_fleet(self) -> list[FdmSample]:
+        """Read every aircraft once and check it for failures (raises FlightModelFailure)."""
+        samples = [ac.read() for ac in self.aircraft]
+        self._samples = samples
+        self.backend.check()
+        check_samples(samples, self._thresholds)
+        return samples
 
     def _fleet_state(self, active: np.ndarray) -> FleetState:
         to_ned = self._fast_frame.geodetic_to_ned
         # One array, three views: (north, east, down, bank, gamma, course, airspeed).
         table = np.array(
-            [(*to_ned(r[0], r[1], r[2]), r[7], r[5], wrap_pi(r[6]), r[4] * FT_M) for r in self._raw]
+            [
+                (
+                    *to_ned(s.lat_deg, s.lon_deg, s.alt_m),
+                    s.bank_rad,
+                    s.gamma_rad,
+                    wrap_pi(s.course_rad),
+                    ft_to_m(s.airspeed_fps),
+                )
+                for s in self._samples
+            ]
         )
         return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy())
 
-    def _check_failures(self) -> None:
-        for i, system in enumerate(self.systems):
-            if system.non_finite():
-                raise FlightModelFailure(
-                    "non_finite", i, "the autopilot met a NaN or infinite value"
-                )
-        for i, raw in enumerate(self._raw):
-            fail = self._failure[i]
-            if not math.isfinite(sum(raw)):  # NaN and +-inf propagate through the sum
-                raise FlightModelFailure("non_finite", i, "JSBSim state became NaN or infinite")
-            # raw: 3 h-agl-ft, 4 vt-fps, 7 phi, 8 theta, 12 alpha
-            if raw[3] < fail[0] or raw[12] > fail[1] or raw[4] < fail[2] or abs(raw[7]) > fail[3]:
-                self._raise_failure(i)
-            if not fail[4] <= raw[8] <= fail[5]:
-                self._raise_failure(i)
-
-    def _raise_failure(self, i: int) -> None:
-        """Name the first failed limit of aircraft i (slow path, runs once)."""
-        raw = self._raw[i]
-        fail = self.profiles[i].failure
-        env = self.profiles[i].envelope
-        agl_m = raw[3] * FT_M
-        if agl_m < fail.min_agl_m:
-            raise FlightModelFailure(
-                "ground_contact", i, f"height above ground {agl_m:.1f} m < {fail.min_agl_m:g} m"
-            )
-        alpha, speed = raw[12], raw[4] * FT_M
-        if alpha > fail.stall_alpha_rad:
-            raise FlightModelFailure(
-                "stall",
-                i,
-                f"angle of attack {math.degrees(alpha):.1f} deg > stall angle "
-                f"{math.degrees(fail.stall_alpha_rad):.1f} deg",
-            )
-        if speed < fail.min_speed_fraction * env.min_speed_mps:
-            raise FlightModelFailure(
-                "stall",
-                i,
-                f"airspeed {speed:.1f} m/s < {fail.min_speed_fraction:g} x minimum speed "
-                f"{env.min_speed_mps:g} m/s",
-            )
-        bank, pitch = raw[7], raw[8]
-        if abs(bank) > fail.max_bank_rad:
-            raise FlightModelFailure(
-                "loss_of_control",
-                i,
-                f"bank {math.degrees(bank):.1f} deg beyond "
-                f"{math.degrees(fail.max_bank_rad):.0f} deg",
-            )
-        raise FlightModelFailure(
-            "loss_of_control",
-            i,
-            f"pitch {math.degrees(pitch):.1f} deg outside "
-            f"[{math.degrees(fail.min_pitch_rad):.0f}, {math.degrees(fail.max_pitch_rad):.0f}] deg",
-        )
+    # --- diagnostics --------------------------------------------------------------------
 
     @property
     def last_tracking(self) -> TrackingDiagnostics | None:
         """What each autopilot aimed at after the last step (None before the reset)."""
-        if not (self.autopilots or self.systems) or self._tracking_commands is None:
-            return None
         commands = self._tracking_commands
-        if self.systems:
-            # One read per property and one array: this runs at every log tick.
-            rows = np.array([s.tracking_row() for s in self.systems])
-            zeros = np.zeros(self.n_agents)
-            return TrackingDiagnostics(
-                speed_cmd_mps=commands.u_mps.copy(),
-                elevation_rate_cmd_radps=commands.omega_radps[:, ELEVATION].copy(),
-                azimuth_rate_cmd_radps=commands.omega_radps[:, AZIMUTH].copy(),
-                speed_ref_mps=rows[:, 0],
-                elevation_ref_rad=rows[:, 1],
-                azimuth_ref_rad=rows[:, 2],
-                bank_cmd_rad=rows[:, 3],
-                cross_track_m=zeros,  # no position feedback in the system
-                height_error_m=zeros.copy(),
-                envelope_saturated=rows[:, 4] != 0.0,
-                control_saturated=rows[:, 5] != 0.0,
-            )
-        diags = [ap.diagnostics for ap in self.autopilots]
+        if not self.backend.engaged or commands is None:
+            return None
         return TrackingDiagnostics(
             speed_cmd_mps=commands.u_mps.copy(),
             elevation_rate_cmd_radps=commands.omega_radps[:, ELEVATION].copy(),
             azimuth_rate_cmd_radps=commands.omega_radps[:, AZIMUTH].copy(),
-            speed_ref_mps=np.array([d.speed_ref_mps for d in diags]),
-            elevation_ref_rad=np.array([d.gamma_ref_rad for d in diags]),
-            azimuth_ref_rad=np.array([d.course_ref_rad for d in diags]),
-            bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
-            cross_track_m=np.array([d.cross_track_m for d in diags]),
-            height_error_m=np.array([d.height_error_m for d in diags]),
-            envelope_saturated=np.array([d.envelope_saturated for d in diags], dtype=bool),
-            control_saturated=np.array([d.control_saturated for d in diags], dtype=bool),
+            **self.backend.aims()._asdict(),
         )
 
     def diagnostics(self) -> dict[str, np.ndarray]:
@@ -650,6 +494,4 @@ class JSBSimModel(FlightModel):
     def close(self) -> None:
         """Drop the FDM instances."""
         self.aircraft = []
-        self.autopilots = []
-        self.systems = []
-        self._runs = []
+        self.backend.close()

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from atm_dnf.dynamics.base import FlightModel
+from atm_dnf.dynamics.base import FlightModel, clip_to_envelope
 from atm_dnf.state import (
     AZIMUTH,
     ELEVATION,
@@ -34,7 +34,8 @@ class KinematicModel(FlightModel):
     Inactive agents (``state.active`` False) do not move. Azimuth is kept
     wrapped to (-pi, pi]; elevation is not wrapped (it stays within +-pi/2
     for every command the planner issues; the envelope clips it in flyable
-    mode).
+    mode). With an envelope, every step flies the commands clipped by
+    :func:`~atm_dnf.dynamics.base.clip_to_envelope` against the state at its start.
     """
 
     def _reset(self, initial: FleetState) -> FleetState:
@@ -42,6 +43,10 @@ class KinematicModel(FlightModel):
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         state = self.state
+        if self.envelope is not None:
+            clipped = clip_to_envelope(commands, state, self.envelope, dt_s)
+            commands = clipped.commands
+            self.last_saturated = clipped.saturated
         u = np.where(state.active, commands.u_mps, 0.0)
         omega = np.where(state.active[:, None], commands.omega_radps, 0.0)
         angles0 = state.orientation_rad

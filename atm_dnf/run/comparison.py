@@ -48,20 +48,18 @@ class RecordingKinematicModel(KinematicModel):
         super().__init__(n_agents, envelope)  # type: ignore[arg-type]
         self.record: list[tuple[int, np.ndarray, np.ndarray]] = []
         self._tick = 0
-        self._last: Commands | None = None
 
     def _reset(self, initial: FleetState) -> FleetState:
         self.record = []
         self._tick = 0
-        self._last = None
         return super()._reset(initial)
 
-    def step(self, commands: Commands, dt_s: float) -> FleetState:
-        if commands is not self._last:
-            self.record.append((self._tick, commands.u_mps.copy(), commands.omega_radps.copy()))
-            self._last = commands
+    def _hold(self, commands: Commands) -> None:  # FlightModel.step: once per new command
+        self.record.append((self._tick, commands.u_mps.copy(), commands.omega_radps.copy()))
+
+    def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         self._tick += 1
-        return super().step(commands, dt_s)
+        return super()._advance(commands, dt_s)
 
 
 class ReplayPlanner:

@@ -1,0 +1,345 @@
+"""Where a JSBSim fleet's autopilot runs: two strategies behind one interface.
+
+:class:`~atm_dnf.dynamics.jsbsim_model.JSBSimModel` owns one
+:class:`AutopilotBackend` for its N aircraft and calls it at four points:
+``engage`` after the trims, ``set_targets`` once per held command, ``fly`` for
+the JSBSim frames of every step, and ``envelope_saturated`` / ``aims`` for the
+saturation flags and the logged diagnostics. The two strategies:
+
+- :class:`SystemAutopilots` (``autopilot_backend = "jsbsim"``, the default):
+  the laws as a JSBSim system (:mod:`atm_dnf.dynamics.jsbsim_autopilot`),
+  executed by JSBSim inside ``run()``; ``fly`` only calls ``run()``.
+- :class:`PythonAutopilots` (``autopilot_backend = "python"``): one
+  :class:`autopilot.Autopilot` per aircraft, run before every
+  ``frames_per_update``-th frame counted from the engagement, reading the
+  airframe and writing the surface commands itself. It is the reference the
+  system is tested equal to, and the only one with position feedback.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from atm_dnf.dynamics.base import FlightModelFailure
+from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem
+from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, FdmSample, JSBSimAircraft
+from atm_dnf.geodesy import FastLocalFrame
+from atm_dnf.state import BoolArray, FloatArray
+from atm_dnf.units import ft_to_m
+from autopilot import AirframeState, Autopilot, AutopilotGains, AutopilotLimits, Targets, TrimPoint
+from autopilot.pid import wrap_pi
+
+#: Reads every aircraft's current FdmSample and checks it for failures (the model's).
+ReadFleet = Callable[[], list[FdmSample]]
+
+
+@dataclass(frozen=True)
+class AutopilotSetup:
+    """What one aircraft's autopilot is engaged with.
+
+    Attributes
+    ----------
+    gains : AutopilotGains
+    limits : AutopilotLimits
+    trim : TrimPoint
+        The trimmed start.
+    """
+
+    gains: AutopilotGains
+    limits: AutopilotLimits
+    trim: TrimPoint
+
+
+class AutopilotAims(NamedTuple):
+    """What every autopilot aimed at in its last update, arrays of shape (N,).
+
+    Attributes
+    ----------
+    speed_ref_mps, elevation_ref_rad, azimuth_ref_rad : ndarray
+        Integrated references of speed [m/s], flight path and course [rad]
+        (named as :class:`~atm_dnf.dynamics.jsbsim_model.TrackingDiagnostics` names them).
+    bank_cmd_rad : ndarray
+        Coordinated-turn bank command [rad].
+    cross_track_m, height_error_m : ndarray
+        Position-loop errors [m] (0 without position feedback).
+    envelope_saturated, control_saturated : ndarray of bool
+        As :class:`autopilot.AutopilotDiagnostics`.
+    """
+
+    speed_ref_mps: FloatArray
+    elevation_ref_rad: FloatArray
+    azimuth_ref_rad: FloatArray
+    bank_cmd_rad: FloatArray
+    cross_track_m: FloatArray
+    height_error_m: FloatArray
+    envelope_saturated: BoolArray
+    control_saturated: BoolArray
+
+
+def airframe_of(sample: FdmSample, frame: FastLocalFrame) -> AirframeState:
+    """The autopilot's view of one aircraft (SI, local NED, course wrapped to (-pi, pi])."""
+    north, east, down = frame.geodetic_to_ned(sample.lat_deg, sample.lon_deg, sample.alt_m)
+    return AirframeState(
+        north_m=north,
+        east_m=east,
+        down_m=down,
+        airspeed_mps=ft_to_m(sample.airspeed_fps),
+        gamma_rad=sample.gamma_rad,
+        course_rad=wrap_pi(sample.course_rad),
+        bank_rad=sample.bank_rad,
+        pitch_rad=sample.pitch_rad,
+        p_radps=sample.p_radps,
+        q_radps=sample.q_radps,
+        r_radps=sample.r_radps,
+        alpha_rad=sample.alpha_rad,
+        beta_rad=sample.beta_rad,
+    )
+
+
+class AutopilotBackend(ABC):
+    """The autopilots of N JSBSim aircraft, wherever they run.
+
+    Parameters
+    ----------
+    frames_per_update : int
+        JSBSim frames per autopilot update (120 / autopilot_hz).
+    frame : FastLocalFrame
+        The scenario's local frame (for the airframe states).
+    read : callable
+        Reads and checks every aircraft's sample (for a backend that needs the
+        state between the frames of a step).
+    """
+
+    #: The ``autopilot_backend`` name.
+    name: ClassVar[str]
+    #: Whether the aircraft must be loaded with the autopilot system installed.
+    installs_system: ClassVar[bool]
+    #: Whether it implements the gains' ``position_feedback``.
+    position_feedback: ClassVar[bool]
+
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
+        self.frames_per_update = frames_per_update
+        self.frame = frame
+        self.read = read
+
+    @property
+    @abstractmethod
+    def engaged(self) -> bool:
+        """True between :meth:`engage` and :meth:`close`."""
+
+    @abstractmethod
+    def engage(
+        self,
+        aircraft: Sequence[JSBSimAircraft],
+        setups: Sequence[AutopilotSetup],
+        airframes: Sequence[AirframeState],
+    ) -> None:
+        """Start one autopilot per trimmed aircraft at its measured airframe state."""
+
+    @abstractmethod
+    def set_targets(self, rows: list[list[float]]) -> None:
+        """New targets: N rows of (speed [m/s], flight-path rate, course rate [rad/s])."""
+
+    @abstractmethod
+    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
+        """Run ``n_frames`` JSBSim frames of every aircraft with the autopilots in them.
+
+        ``samples`` is every aircraft's current state (read and checked by the model).
+        """
+
+    def check(self) -> None:
+        """Raise :class:`FlightModelFailure` if an autopilot met a NaN (default: none can)."""
+
+    @abstractmethod
+    def envelope_saturated(self) -> BoolArray | None:
+        """Each autopilot's envelope flag, shape (N,), or None if no autopilot has
+        updated since the last call (the flags cannot have changed)."""
+
+    @abstractmethod
+    def aims(self) -> AutopilotAims:
+        """What every autopilot aimed at in its last update (the per-log-tick read)."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Drop every reference to the aircraft."""
+
+
+class SystemAutopilots(AutopilotBackend):
+    """The autopilot as a JSBSim system in every FDM (``autopilot_backend = "jsbsim"``).
+
+    JSBSim runs the update inside ``run()`` on the frames ``0, N, 2N, ...``
+    after the engagement (N = ``frames_per_update``); Python sets three targets
+    per held command and reads the flags. No position feedback.
+    """
+
+    name = "jsbsim"
+    installs_system = True
+    position_feedback = False
+
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
+        super().__init__(frames_per_update, frame, read)
+        self.systems: list[AutopilotSystem] = []
+        self._runs: list[Callable[[], bool]] = []
+
+    @property
+    def engaged(self) -> bool:
+        return bool(self.systems)
+
+    def engage(
+        self,
+        aircraft: Sequence[JSBSimAircraft],
+        setups: Sequence[AutopilotSetup],
+        airframes: Sequence[AirframeState],
+    ) -> None:
+        self.systems = []
+        for ac, setup, airframe in zip(aircraft, setups, airframes, strict=True):
+            system = AutopilotSystem(ac.fdm)
+            system.engage(
+                setup.gains,
+                setup.limits,
+                setup.trim,
+                self.frames_per_update,
+                1.0 / JSBSIM_HZ,
+                airframe,
+            )
+            self.systems.append(system)
+        self._runs = [ac.run for ac in aircraft]
+
+    def set_targets(self, rows: list[list[float]]) -> None:
+        for system, (speed, gamma_rate, course_rate) in zip(self.systems, rows, strict=True):
+            system.set_targets(speed, gamma_rate, course_rate)
+
+    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
+        runs = self._runs
+        for _ in range(n_frames):
+            for run in runs:
+                run()
+
+    def check(self) -> None:
+        for i, system in enumerate(self.systems):
+            if system.non_finite():
+                raise FlightModelFailure(
+                    "non_finite", i, "the autopilot met a NaN or infinite value"
+                )
+
+    def envelope_saturated(self) -> BoolArray:
+        # Any frame of a step may hold an update: read the flags every step.
+        return np.array([s.envelope_saturated() for s in self.systems], dtype=bool)
+
+    def aims(self) -> AutopilotAims:
+        # One read per property and one array: this runs at every log tick.
+        rows = np.array([s.tracking_row() for s in self.systems])
+        zeros = np.zeros(len(self.systems))
+        return AutopilotAims(
+            speed_ref_mps=rows[:, 0],
+            elevation_ref_rad=rows[:, 1],
+            azimuth_ref_rad=rows[:, 2],
+            bank_cmd_rad=rows[:, 3],
+            cross_track_m=zeros,  # no position feedback in the system
+            height_error_m=zeros.copy(),
+            envelope_saturated=rows[:, 4] != 0.0,
+            control_saturated=rows[:, 5] != 0.0,
+        )
+
+    def close(self) -> None:
+        self.systems = []
+        self._runs = []
+
+
+class PythonAutopilots(AutopilotBackend):
+    """One :class:`autopilot.Autopilot` per aircraft, in Python (``autopilot_backend = "python"``).
+
+    Before every ``frames_per_update``-th frame counted from the engagement, each
+    autopilot reads its aircraft (through ``read``, which also checks for
+    failures, unless the samples are those of the current frame) and writes
+    elevator, aileron, rudder and throttle.
+    """
+
+    name = "python"
+    installs_system = False
+    position_feedback = True
+
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
+        super().__init__(frames_per_update, frame, read)
+        self.autopilots: list[Autopilot] = []
+        self._aircraft: list[JSBSimAircraft] = []
+        self._targets: list[Targets] = []
+        self._dt_s = frames_per_update / JSBSIM_HZ
+        self._tick = 0  # JSBSim frames since the engagement
+        self._updated = False  # an autopilot updated since envelope_saturated()
+
+    @property
+    def engaged(self) -> bool:
+        return bool(self.autopilots)
+
+    def engage(
+        self,
+        aircraft: Sequence[JSBSimAircraft],
+        setups: Sequence[AutopilotSetup],
+        airframes: Sequence[AirframeState],
+    ) -> None:
+        self.autopilots = []
+        for setup, airframe in zip(setups, airframes, strict=True):
+            autopilot = Autopilot(setup.gains, setup.limits, setup.trim)
+            autopilot.reset(airframe)
+            self.autopilots.append(autopilot)
+        self._aircraft = list(aircraft)
+        self._targets = []
+        self._tick = 0
+        self._updated = True
+
+    def set_targets(self, rows: list[list[float]]) -> None:
+        self._targets = [Targets(*row) for row in rows]
+
+    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
+        aircraft, autopilots, targets = self._aircraft, self.autopilots, self._targets
+        frame, dt_s = self.frame, self._dt_s
+        fresh = True  # samples are the current frame's
+        for _ in range(n_frames):
+            if self._tick % self.frames_per_update == 0:
+                if not fresh:
+                    samples = self.read()
+                for ac, ap, target, sample in zip(
+                    aircraft, autopilots, targets, samples, strict=True
+                ):
+                    out = ap.update(target, airframe_of(sample, frame), dt_s)
+                    ac.write(out.elevator, out.aileron, out.rudder, out.throttle)
+                self._updated = True
+            for ac in aircraft:
+                ac.run()
+            self._tick += 1
+            fresh = False
+
+    def envelope_saturated(self) -> BoolArray | None:
+        if not self._updated:
+            return None
+        self._updated = False
+        return np.array([ap.diagnostics.envelope_saturated for ap in self.autopilots], dtype=bool)
+
+    def aims(self) -> AutopilotAims:
+        diags = [ap.diagnostics for ap in self.autopilots]
+        return AutopilotAims(
+            speed_ref_mps=np.array([d.speed_ref_mps for d in diags]),
+            elevation_ref_rad=np.array([d.gamma_ref_rad for d in diags]),
+            azimuth_ref_rad=np.array([d.course_ref_rad for d in diags]),
+            bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
+            cross_track_m=np.array([d.cross_track_m for d in diags]),
+            height_error_m=np.array([d.height_error_m for d in diags]),
+            envelope_saturated=np.array([d.envelope_saturated for d in diags], dtype=bool),
+            control_saturated=np.array([d.control_saturated for d in diags], dtype=bool),
+        )
+
+    def close(self) -> None:
+        self.autopilots = []
+        self._aircraft = []
+
+
+#: ``autopilot_backend`` name -> strategy.
+BACKENDS: dict[str, type[AutopilotBackend]] = {
+    b.name: b for b in (SystemAutopilots, PythonAutopilots)
+}
