@@ -243,10 +243,13 @@ class FlightModel(ABC):
         """Shapes (N,) and (N, 3), finite values; raises ValueError / FlightModelFailure."""
         check_shape("commands.u_mps", commands.u_mps, (self.n_agents,))
         check_shape("commands.omega_radps", commands.omega_radps, (self.n_agents, 3))
-        if not (np.isfinite(commands.u_mps).all() and np.isfinite(commands.omega_radps).all()):
+        if not math.isfinite(commands.u_mps.sum() + commands.omega_radps.sum()):
             finite = np.isfinite(commands.u_mps) & np.isfinite(commands.omega_radps).all(axis=1)
-            bad = int(np.flatnonzero(~finite)[0])
-            raise FlightModelFailure("non_finite", bad, "non-finite command reached the dynamics")
+            if not finite.all():  # else only the sum overflowed
+                bad = int(np.flatnonzero(~finite)[0])
+                raise FlightModelFailure(
+                    "non_finite", bad, "non-finite command reached the dynamics"
+                )
 
     def set_active(self, active: BoolArray) -> None:
         """Mark which aircraft are still in the encounter, shape (N,).
@@ -262,10 +265,9 @@ class FlightModel(ABC):
     @staticmethod
     def _check_finite(state: FleetState) -> None:
         """Raise ``non_finite`` naming the first aircraft with a NaN or infinite state."""
-        if (
-            np.isfinite(state.position_m).all()
-            and np.isfinite(state.orientation_rad).all()
-            and np.isfinite(state.speed_mps).all()
+        # A sum is finite iff every term is (an overflow only sends it to the exact test).
+        if math.isfinite(
+            state.position_m.sum() + state.orientation_rad.sum() + state.speed_mps.sum()
         ):
             return
         finite = (

@@ -69,6 +69,8 @@ SAMPLE_PROPERTIES: dict[str, str] = {
 if tuple(SAMPLE_PROPERTIES) != FdmSample._fields:  # one table: a field without a property fails
     raise RuntimeError("SAMPLE_PROPERTIES must name FdmSample's fields, in their order")
 
+_new_sample = tuple.__new__  # FdmSample._make without its method lookups
+
 #: The properties behind an FdmSample, in its field order.
 READ_PROPERTIES = tuple(SAMPLE_PROPERTIES.values())
 
@@ -292,7 +294,7 @@ class JSBSimAircraft:
 
     def read(self) -> FdmSample:
         """The current state (the values of :data:`READ_PROPERTIES`)."""
-        return FdmSample._make([f() for f in self._read])
+        return _new_sample(FdmSample, [f() for f in self._read])
 
     def write(self, elevator: float, aileron: float, rudder: float, throttle: float) -> None:
         """Write normalised control commands (throttle to every engine)."""

@@ -63,6 +63,7 @@ from atm_dnf.aircraft_profiles import AircraftProfile, profiles_for_agents
 from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
 from atm_dnf.dynamics.jsbsim_backends import (
     BACKENDS,
+    AutopilotAims,
     AutopilotBackend,
     AutopilotSetup,
     airframe_of,
@@ -83,7 +84,6 @@ from atm_dnf.geodesy import FastLocalFrame, LocalFrame
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import (
     AZIMUTH,
-    BANK,
     ELEVATION,
     Commands,
     Envelope,
@@ -152,6 +152,10 @@ DIAGNOSTIC_COLUMNS = {
     "envelope_saturated": "envelope_saturated",
     "control_saturated": "control_saturated",
 }
+
+
+#: The ``states.csv`` columns of :class:`AutopilotAims`' fields, in their order.
+_AIM_COLUMNS = tuple(DIAGNOSTIC_COLUMNS[name] for name in AutopilotAims._fields)
 
 
 def _resolve_backend(requested: str | None, position_feedback: bool) -> str:
@@ -254,11 +258,12 @@ class JSBSimModel(FlightModel):
                 np.column_stack([envelope.max_speed_mps, lim_el, lim_az]),
             )
         self._n_frames = 0  # JSBSim frames per step of the accepted length
-        self._held_clipped = Commands.zeros(self.n_agents)  # the held command, as flown
+        # The held command as flown: (speed, flight-path rate, course rate), shape (N, 3)
+        self._held_flown = np.zeros((self.n_agents, 3))
         self._held_saturated = np.zeros(self.n_agents, dtype=bool)  # ... shaped by a limit
         self._env_saturated = np.zeros(self.n_agents, dtype=bool)  # the autopilots' flags
         self._saturation_stale = True  # last_saturated needs recomputing
-        self._tracking_commands: Commands | None = None
+        self._logged_flown: FloatArray | None = None  # what diagnostics() reports as flown
 
     @classmethod
     def from_scenario(
@@ -380,7 +385,7 @@ class JSBSimModel(FlightModel):
         state = self._fleet_state(initial.active)
         self._env_saturated = np.zeros(self.n_agents, dtype=bool)
         self._saturation_stale = True
-        self._tracking_commands = Commands(state.speed_mps.copy(), np.zeros((self.n_agents, 3)))
+        self._logged_flown = np.column_stack([state.speed_mps, np.zeros((self.n_agents, 2))])
         return state
 
     # --- stepping (the hooks of FlightModel.step) -----------------------------------------
@@ -418,13 +423,8 @@ class JSBSimModel(FlightModel):
         else:
             clipped = flown
             self._held_saturated = np.zeros(n, dtype=bool)
-        u = clipped[:, 0].copy()
-        w = np.zeros((n, 3))  # bank rate not flown: bank follows the turn rate
-        w[:, ELEVATION:] = clipped[:, 1:]
-        if self.envelope is None:
-            w[:, BANK] = commands.omega_radps[:, BANK]
         self._saturation_stale = True
-        self._held_clipped = Commands(u, w)
+        self._held_flown = clipped
         self.backend.set_targets(clipped.tolist())
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
@@ -433,7 +433,7 @@ class JSBSimModel(FlightModel):
         backend = self.backend
         backend.fly(self._n_frames, self._samples)
         self._read_fleet()
-        self._tracking_commands = self._held_clipped
+        self._logged_flown = self._held_flown
         # The latest autopilot update governs every JSBSim step until the next one.
         env_saturated = backend.envelope_saturated()
         if env_saturated is not None:
@@ -474,22 +474,31 @@ class JSBSimModel(FlightModel):
     @property
     def last_tracking(self) -> TrackingDiagnostics | None:
         """What each autopilot aimed at after the last step (None before the reset)."""
-        commands = self._tracking_commands
-        if not self.backend.engaged or commands is None:
+        flown = self._logged_flown
+        if not self.backend.engaged or flown is None:
             return None
         return TrackingDiagnostics(
-            speed_cmd_mps=commands.u_mps.copy(),
-            elevation_rate_cmd_radps=commands.omega_radps[:, ELEVATION].copy(),
-            azimuth_rate_cmd_radps=commands.omega_radps[:, AZIMUTH].copy(),
+            speed_cmd_mps=flown[:, 0].copy(),
+            elevation_rate_cmd_radps=flown[:, 1].copy(),
+            azimuth_rate_cmd_radps=flown[:, 2].copy(),
             **self.backend.aims()._asdict(),
         )
 
     def diagnostics(self) -> dict[str, np.ndarray]:
-        """Per-aircraft tracking diagnostics of the last step, unit-named columns of shape (N,)."""
-        tracking = self.last_tracking
-        if tracking is None:
+        """Per-aircraft tracking diagnostics of the last step, unit-named columns of shape (N,).
+
+        The columns of :attr:`last_tracking`, built without it (this runs at every log tick).
+        """
+        flown = self._logged_flown
+        if not self.backend.engaged or flown is None:
             raise RuntimeError("JSBSimModel.reset() must be called before use")
-        return tracking.as_columns()
+        columns: dict[str, np.ndarray] = {
+            "flown_u_mps": flown[:, 0].copy(),
+            "flown_omega_elevation_radps": flown[:, 1].copy(),
+            "flown_omega_azimuth_radps": flown[:, 2].copy(),
+        }
+        columns.update(zip(_AIM_COLUMNS, self.backend.aims(), strict=True))
+        return columns
 
     def close(self) -> None:
         """Drop the FDM instances."""
