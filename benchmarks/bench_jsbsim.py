@@ -13,16 +13,23 @@ For N c172p aircraft on a ring of radius 4 km, each flying to the opposite side
 
 Both include the trims. Printed: wall times, the ratio coupled / bare, the
 real-time factors (simulated seconds per wall second) and where the coupled
-run's time goes (planner, flight model, the rest of the loop). Bare and coupled
-alternate and each figure is the median of the repeats, because other
-processes on the machine change absolute timings by tens of percent.
+run's time goes: the planner, the flight model's ``step`` split into the JSBSim
+frames (``FGFDMExec.run()`` with the autopilot in them: the backend's ``fly``)
+and the model's wrapper around them (checks, clip, targets, reading the FDMs,
+failure checks, the FleetState, plus ``diagnostics()`` at the log ticks), and
+the rest of the loop (surveillance, observations, capture, logging). Bare and
+coupled alternate and each figure is the median of the repeats, because other
+processes on the machine change absolute timings by tens of percent. All times
+are CPU time of this process.
 
-Run: ``.venv/bin/python benchmarks/bench_jsbsim.py [--quick] [--sizes 1 4 16]``.
+Run: ``.venv/bin/python benchmarks/bench_jsbsim.py [--quick] [--sizes 1 4 16]
+[--json PATH]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import sys
@@ -115,17 +122,35 @@ class _PlannerProxy:
         self.plan = plan
 
 
-def coupled_run(scenario: Scenario, backend: str = "jsbsim") -> tuple[float, float, float, str]:
-    """Full Simulation with the autopilot ``backend``; (wall, planner, flight model [s], status)."""
+def coupled_run(
+    scenario: Scenario, backend: str = "jsbsim"
+) -> tuple[float, float, float, float, float, str]:
+    """Full Simulation with the autopilot ``backend``.
+
+    Returns
+    -------
+    (wall, planner, flight model step, JSBSim frames, diagnostics [s], status)
+    """
     start = time.process_time()
     planner = make_planner(scenario)
     plan = _Timed(planner.plan)
     model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend=backend)
     sim = Simulation(scenario, planner=_PlannerProxy(plan), flight_model=model)
-    step = _Timed(sim.flight_model.step)
-    sim.flight_model.step = step  # type: ignore[method-assign]
+    step = _Timed(model.step)
+    model.step = step  # type: ignore[method-assign]
+    frames = _Timed(model.backend.fly)
+    model.backend.fly = frames  # type: ignore[method-assign]
+    diagnostics = _Timed(model.diagnostics)
+    model.diagnostics = diagnostics  # type: ignore[method-assign]
     result = sim.run()
-    return time.process_time() - start, plan.seconds, step.seconds, result.status
+    return (
+        time.process_time() - start,
+        plan.seconds,
+        step.seconds,
+        frames.seconds,
+        diagnostics.seconds,
+        result.status,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16])
     parser.add_argument("--duration-s", type=float, default=None)
     parser.add_argument("--repeats", type=int, default=None)
+    parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     parser.add_argument(
         "--physics-hz",
         type=int,
@@ -148,27 +174,33 @@ def main(argv: list[str] | None = None) -> int:
     for physics_hz in args.physics_hz:
         for n in args.sizes:
             scenario = ring_scenario(n, duration, physics_hz=physics_hz)
-            bare, coupled, coupled_py, planner, model = [], [], [], [], []
+            bare, coupled, coupled_py, planner, model, frames, wrapper = ([] for _ in range(7))
             status = "ok"
             for _ in range(repeats):
                 bare.append(bare_run(scenario))
-                wall, p, m, status = coupled_run(scenario)
+                wall, p, m, f, d, status = coupled_run(scenario)
                 coupled.append(wall)
                 planner.append(p)
-                model.append(m)
+                model.append(m + d)
+                frames.append(f)
+                wrapper.append(m - f + d)
                 coupled_py.append(coupled_run(scenario, "python")[0])
             b, c, c_py = (statistics.median(x) for x in (bare, coupled, coupled_py))
             rows.append(
-                (
-                    physics_hz,
-                    n,
-                    b,
-                    c,
-                    c_py,
-                    statistics.median(planner),
-                    statistics.median(model),
-                    status,
-                )
+                {
+                    "physics_hz": physics_hz,
+                    "aircraft": n,
+                    "bare_s": b,
+                    "coupled_s": c,
+                    "coupled_python_autopilot_s": c_py,
+                    "coupled_over_bare": c / b,
+                    "python_autopilot_over_bare": c_py / b,
+                    "planner_s": statistics.median(planner),
+                    "flight_model_s": statistics.median(model),
+                    "jsbsim_frames_s": statistics.median(frames),
+                    "model_wrapper_s": statistics.median(wrapper),
+                    "status": status,
+                }
             )
             print(
                 f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s, "
@@ -185,18 +217,24 @@ def main(argv: list[str] | None = None) -> int:
         "simulation tick [Hz]", "aircraft", "bare JSBSim [s]", "coupled run [s]",
         "coupled / bare", "Python autopilot [s]", "Python autopilot / bare",
         "real time x (bare)", "real time x (coupled)", "planner [s]", "flight model [s]",
-        "rest of loop [s]",
+        "of which JSBSim frames [s]", "of which wrapper [s]", "rest of loop [s]",
     ]  # fmt: skip
     print("| " + " | ".join(header) + " |")
     print("|" + "---:|" * len(header))
-    for physics_hz, n, b, c, c_py, p, m, status in rows:
-        flag = "" if status == "ok" else f" ({status})"
+    for r in rows:
+        b, c, p, m = r["bare_s"], r["coupled_s"], r["planner_s"], r["flight_model_s"]
+        flag = "" if r["status"] == "ok" else f" ({r['status']})"
         cells = [
-            f"{physics_hz}", f"{n}", f"{b:.2f}", f"{c:.2f}{flag}", f"{c / b:.2f}",
-            f"{c_py:.2f}", f"{c_py / b:.2f}", f"{duration / b:.0f}", f"{duration / c:.0f}",
-            f"{p:.2f}", f"{m:.2f}", f"{c - p - m:.2f}",
+            f"{r['physics_hz']}", f"{r['aircraft']}", f"{b:.2f}", f"{c:.2f}{flag}",
+            f"{c / b:.2f}", f"{r['coupled_python_autopilot_s']:.2f}",
+            f"{r['python_autopilot_over_bare']:.2f}", f"{duration / b:.0f}",
+            f"{duration / c:.0f}", f"{p:.2f}", f"{m:.2f}", f"{r['jsbsim_frames_s']:.2f}",
+            f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}",
         ]  # fmt: skip
         print("| " + " | ".join(cells) + " |")
+    if args.json is not None:
+        payload = {"duration_s": duration, "repeats": repeats, "rows": rows}
+        args.json.write_text(json.dumps(payload, indent=2) + "\n", "utf-8")
     return 0
 
 

@@ -1,4 +1,5 @@
-"""One contract suite, run on every FlightModel: kinematic and JSBSim c172p, flyable envelope.
+"""One contract suite, run on every FlightModel: kinematic and JSBSim c172p (both autopilot
+backends), flyable envelope.
 
 What every model must do (tolerances are named below and hold for both):
 
@@ -62,9 +63,16 @@ def make_jsbsim(n: int) -> FlightModel:
     return JSBSimModel(profiles, ORIGIN, envelope_of_profiles(profiles), autopilot_hz=30)
 
 
+def make_jsbsim_python_autopilot(n: int) -> FlightModel:
+    profiles = [profile()] * n
+    envelope = envelope_of_profiles(profiles)
+    return JSBSimModel(profiles, ORIGIN, envelope, autopilot_hz=30, autopilot_backend="python")
+
+
 MODELS: dict[str, Callable[[int], FlightModel]] = {
     "kinematic": make_kinematic,
-    "jsbsim": make_jsbsim,
+    "jsbsim": make_jsbsim,  # the autopilot as a JSBSim system (the default backend)
+    "jsbsim_python_autopilot": make_jsbsim_python_autopilot,
 }
 
 

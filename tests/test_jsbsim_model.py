@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from atm_dnf.aircraft_profiles import envelope_of_profiles, load_profile
-from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ
+from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, SAMPLE_PROPERTIES, FdmSample
 from atm_dnf.dynamics.jsbsim_model import DIAGNOSTIC_COLUMNS, JSBSimModel
 from atm_dnf.errors import InputError
 from atm_dnf.geodesy import LocalFrame
@@ -178,3 +178,42 @@ def test_a_10_hz_tick_flies_the_same_trajectories_as_120_hz() -> None:
     np.testing.assert_array_equal(fine.t_s, coarse.t_s)
     np.testing.assert_array_equal(fine.position_m, coarse.position_m)
     np.testing.assert_array_equal(fine.orientation_rad, coarse.orientation_rad)
+
+
+#: FdmSample field suffix -> how the JSBSim property it is read from must end.
+UNIT_SUFFIXES = {
+    "_deg": "-deg",
+    "_m": "-meters",
+    "_ft": "-ft",
+    "_fps": "-fps",
+    "_radps": "-rad_sec",
+    "_rad": "-rad",
+}
+
+
+def test_every_sample_field_names_its_property_and_unit() -> None:
+    """The state is read by name: one property per FdmSample field, distinct, and each
+    field's unit suffix is the unit JSBSim reads it in."""
+    assert tuple(SAMPLE_PROPERTIES) == FdmSample._fields
+    assert len(set(SAMPLE_PROPERTIES.values())) == len(SAMPLE_PROPERTIES)
+    for field_name, prop in SAMPLE_PROPERTIES.items():
+        suffix = next(s for s in UNIT_SUFFIXES if field_name.endswith(s))
+        assert prop.endswith(UNIT_SUFFIXES[suffix]), (field_name, prop)
+
+
+@pytest.mark.parametrize("backend", ["jsbsim", "python"])
+def test_a_sample_is_what_the_fdm_holds(backend: str) -> None:
+    """After a step, every FdmSample field equals its property read through the FDM."""
+    m = JSBSimModel(
+        [load_profile("c172p")] * 2,
+        ORIGIN,
+        envelope_of_profiles([load_profile("c172p")] * 2),
+        autopilot_backend=backend,
+    )
+    m.reset(start())
+    m.step(cmd(52.0, 0.01, 0.02), 0.5)
+    assert m.backend.name == backend
+    for ac in m.aircraft:
+        sample = ac.read()
+        for field_name, prop in SAMPLE_PROPERTIES.items():
+            assert getattr(sample, field_name) == ac.fdm[prop], field_name
