@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 from atm_dnf.cli.main import main
-from atm_dnf.geodesy import FT_M, LocalFrame
+from atm_dnf.geodesy import LocalFrame
 from atm_dnf.interop.bluesky_export import scenario_to_scn
 from atm_dnf.interop.bluesky_import import import_scn
 from atm_dnf.interop.frames import true_heading_deg
 from atm_dnf.paths import scenarios_dir
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import AgentSpec, Scenario
+from atm_dnf.units import FT_M
 
 KT = 0.514444  # [m/s] BlueSky's knot
 DEG_TOL = 1e-9  # [deg] lat/lon read back through the scenario's frame

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from atm_dnf.geodesy import FT_M
+from atm_dnf.units import FT_M
 
 BLUESKY_KT_MPS = 0.514444  # [m/s] BlueSky's knot (aero.kts)
 FL_M = 100.0 * FT_M  # [m] one flight level

@@ -23,8 +23,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from atm_dnf.geodesy import FT_M
 from atm_dnf.interop.bluesky_units import FL_M, kt_to_mps
+from atm_dnf.units import FT_M
 
 
 class ScnValueError(ValueError):
