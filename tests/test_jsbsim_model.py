@@ -142,11 +142,21 @@ def test_from_scenario_uses_origin_speeds_and_rates() -> None:
     assert s.orientation_rad[1, 2] == pytest.approx(math.pi, abs=1e-3)
 
 
-def test_from_scenario_rejects_rates_that_do_not_fit_120_hz() -> None:
+def test_loader_rejects_rates_that_do_not_fit_120_hz(tmp_path: Path) -> None:
+    """The rate rule lives in the loader (one validator); the model only asserts it."""
+    text = (scenarios_dir() / "headon_c172p.toml").read_text()
+    path = tmp_path / "rates.toml"
+    path.write_text(
+        text.replace("physics_hz = 120", "physics_hz = 100").replace(
+            "autopilot_hz = 30", "autopilot_hz = 50"
+        )
+    )
     with pytest.raises(InputError) as info:
-        JSBSimModel.from_scenario(scenario(autopilot_hz=50, physics_hz=100, planner_hz=10), None)
+        load_scenario(path)
     assert any("simulation.autopilot_hz" in p for p in info.value.problems)
     assert any("simulation.physics_hz" in p for p in info.value.problems)
+    with pytest.raises(ValueError, match="autopilot_hz"):
+        JSBSimModel.from_scenario(scenario(autopilot_hz=50, physics_hz=100, planner_hz=10), None)
 
 
 def test_tick_and_autopilot_rates_need_only_divide_120_hz() -> None:

@@ -32,7 +32,7 @@ from atm_dnf.interop.frames import true_heading_deg
 from atm_dnf.interop.scn_text import format_time
 from atm_dnf.profiles import load_profile
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.units import FT_M
+from atm_dnf.units import m_to_ft
 
 MARKER = "# Written by atm-dnf export"
 """First line of every file this module writes (the CLI overwrites only such files)."""
@@ -103,8 +103,8 @@ def scenario_to_scn(scenario: Scenario, source: str) -> str:
         actype = type_for_profile(agent.aircraft)
         lines += [
             f"{t0}>CRE {callsign} {actype} {lat:.8f} {lon:.8f} {heading:.4f} "
-            f"{alt / FT_M:.2f} {cas_kt:.3f}",
+            f"{m_to_ft(alt):.2f} {cas_kt:.3f}",
             f"{t0}>DEST {callsign} {glat:.8f} {glon:.8f}",
-            f"{t0}>ALT {callsign} {galt / FT_M:.2f}",
+            f"{t0}>ALT {callsign} {m_to_ft(galt):.2f}",
         ]
     return "\n".join(lines) + "\n"

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import math
 
-from atm_dnf.units import FT_M
+from atm_dnf.units import ft_to_m
 
 BLUESKY_KT_MPS = 0.514444  # [m/s] BlueSky's knot (aero.kts)
-FL_M = 100.0 * FT_M  # [m] one flight level
+FL_M = ft_to_m(100.0)  # [m] one flight level
 CASMACH_THRESHOLD_MPS = 2.0  # BlueSky: a speed in (0.1, 2) m/s is a Mach number
 
 _P0 = 101325.0  # [Pa] sea-level pressure

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from atm_dnf.interop.bluesky_units import FL_M, kt_to_mps
-from atm_dnf.units import FT_M
+from atm_dnf.units import ft_to_m
 
 
 class ScnValueError(ValueError):
@@ -117,7 +117,7 @@ def parse_altitude_m(text: str) -> float:
     try:
         if upper.startswith("FL") and len(upper) >= 4:
             return int(upper[2:]) * FL_M
-        return float(upper) * FT_M
+        return ft_to_m(float(upper))
     except ValueError:
         raise ScnValueError(f"expected an altitude in ft or FLnnn, got {text!r}") from None
 

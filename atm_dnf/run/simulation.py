@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
@@ -55,33 +55,15 @@ class RunEvent:
     detail: str
 
 
-@runtime_checkable
-class DescribesItself(Protocol):
-    """A surveillance that reports its settings and totals for the manifest."""
-
-    def describe(self) -> dict[str, Any]:
-        """Settings and totals as a JSON-able table."""
-        ...
-
-
-@runtime_checkable
-class RecordsTraffic(Protocol):
-    """A surveillance that records every packet it transmits."""
-
-    def tlog_bytes(self) -> bytes:
-        """The packets in .tlog format."""
-        ...
-
-
 def surveillance_record(surveillance: Surveillance) -> tuple[bytes | None, dict[str, Any] | None]:
-    """(tlog bytes, description) of a surveillance at the end of a run, None for what it lacks.
+    """(tlog bytes or None, description) of a surveillance at the end of a run.
 
     The one place the run asks the surveillance object for its recording; the
     :class:`RunResult` keeps plain data only.
     """
-    tlog = surveillance.tlog_bytes() if isinstance(surveillance, RecordsTraffic) else None
-    details = surveillance.describe() if isinstance(surveillance, DescribesItself) else None
-    return tlog, details
+    # Every MAVLink tlog holds at least the heartbeats of t = 0; ideal surveillance records
+    # nothing, and its run folder has no traffic.tlog.
+    return surveillance.tlog_bytes() or None, surveillance.describe()
 
 
 @dataclass
