@@ -24,14 +24,29 @@ Definitions (NED frame: horizontal = (x, y), vertical = z):
 * **severity** of a loss: the largest normalised intrusion over the event,
   ``1 - d / (r_a + r_b)`` for the clearance, ``min(1 - h/H, 1 - v/V)`` for
   a cylinder: 0 at the boundary, 1 at coincident centres (0 when no loss).
-* **time to goal**: the run's ``arrival_time_s`` (NaN if not arrived).
+* **time to goal**: the run's ``reach_time_s`` (NaN if the goal was not
+  reached); ``summary.csv`` folders older than ``reached_goal`` are read
+  through ``arrived`` / ``arrival_time_s``.
+* **minima where they apply**: ICAO, DO-365 and NMAC are distances between
+  aircraft, so they are evaluated only in runs at physical scale: the
+  ``flyable`` speed policy with an aircraft profile for every agent
+  (:func:`physical_scale_reason`). Elsewhere (the paper's world, speeds in
+  world radii per second) their columns are NaN and ``minima_reason`` says
+  why; the DNF clearance is always evaluated.
 * **path stretch**: flown path length (while active) over the straight
   line from the start to the goal.
-* **control effort**: ``effort_omega_rad2ps`` = integral of ``|omega|^2``
+* **control effort**, the same definitions for every resolver, from the
+  logged commands: ``effort_omega_rad2ps`` = integral of ``|omega|^2``
   over the active time, the commanded Euler rates held between log samples
   (rad^2/s); ``effort_speed_mps`` =
-  total variation ``sum |u_{k+1} - u_k|`` of the commanded speed (m/s).
-* **time saturated**: log periods in which the envelope clipped a command [s].
+  total variation ``sum |u_{k+1} - u_k|`` of the commanded speed (m/s);
+  ``peak_omega_radps`` = largest ``|omega|`` and ``peak_u_mps`` = largest
+  ``|u|`` over the active log samples. The split of the DNF's effort into
+  its feedback part ``-k_phi (phi - phi_hat)`` and its feed-forward part
+  ``d/dt phi_hat`` needs both parts logged by the planner (not yet).
+* **time saturated**: log periods in which the envelope clipped a command [s];
+  ``saturated_fraction`` = that time over the active time (time on an
+  envelope limit).
 * **kinematic vs 6-DOF deviation**: RMS and maximum of the 3D position
   difference between two runs of one scenario, on their common log times.
 * **links** (MAVLink runs): delivery ratio = delivered / (delivered +
@@ -263,15 +278,11 @@ def agent_metrics(
     goal_m : mapping agent -> 3 floats
         Goal positions, NED [m].
     summary : DataFrame, optional
-        ``summary.csv`` (``arrived``, ``arrival_time_s``).
+        ``summary.csv`` (``reached_goal``, ``reach_time_s``, ``settled``;
+        older folders: ``arrived``, ``arrival_time_s``).
     """
     dt = trajectories.dt_s
-    arrived: dict[str, bool] = {}
-    arrival: dict[str, float] = {}
-    if summary is not None and "agent" in summary:
-        for _, r in summary.iterrows():
-            arrived[str(r["agent"])] = bool(r.get("arrived", False))
-            arrival[str(r["agent"])] = float(r.get("arrival_time_s", math.nan))
+    reached, arrival, settled = _outcomes(summary)
     rows = []
     for i, ident in enumerate(trajectories.agents):
         act = trajectories.active[:, i]
@@ -283,21 +294,75 @@ def agent_metrics(
         straight = float(np.linalg.norm(np.asarray(goal_m[ident], dtype=float) - pos[first]))
         omega2 = np.sum(trajectories.omega_radps[:, i] ** 2, axis=-1)
         du = np.abs(np.diff(trajectories.u_mps[:, i]))
-        ok_arrived = arrived.get(ident, False)
+        ok_reached = reached.get(ident, False)
+        active_time = float(np.sum(dt[act]))
+        time_saturated = float(np.sum(dt[act & trajectories.saturated[:, i]]))
+        omega_norm = np.linalg.norm(trajectories.omega_radps[act, i], axis=-1)
+        u_abs = np.abs(trajectories.u_mps[act, i])
         rows.append(
             {
                 "agent": ident,
-                "arrived": ok_arrived,
-                "time_to_goal_s": arrival.get(ident, math.nan) if ok_arrived else math.nan,
+                "reached_goal": ok_reached,
+                "settled": settled.get(ident, False),
+                "time_to_goal_s": arrival.get(ident, math.nan) if ok_reached else math.nan,
                 "path_length_m": path,
                 "straight_line_m": straight,
                 "path_stretch": path / straight if straight > 0 else math.nan,
                 "effort_omega_rad2ps": float(np.sum((omega2 * dt)[act])),
                 "effort_speed_mps": float(np.sum(du[seg & act[1:]])),
-                "time_saturated_s": float(np.sum(dt[act & trajectories.saturated[:, i]])),
+                "peak_omega_radps": float(np.max(omega_norm)) if len(omega_norm) else math.nan,
+                "peak_u_mps": float(np.max(u_abs)) if len(u_abs) else math.nan,
+                "time_saturated_s": time_saturated,
+                "saturated_fraction": time_saturated / active_time if active_time > 0 else 0.0,
             }
         )
     return pd.DataFrame(rows)
+
+
+def _outcomes(
+    summary: pd.DataFrame | None,
+) -> tuple[dict[str, bool], dict[str, float], dict[str, bool]]:
+    """(reached_goal, reach time [s], settled) by agent from ``summary.csv``.
+
+    Folders written before ``reached_goal`` existed have only ``arrived`` /
+    ``arrival_time_s`` (position and heading): they stand in for both.
+    """
+    reached: dict[str, bool] = {}
+    times: dict[str, float] = {}
+    settled: dict[str, bool] = {}
+    if summary is None or "agent" not in summary:
+        return reached, times, settled
+    new = "reached_goal" in summary
+    for _, r in summary.iterrows():
+        ident = str(r["agent"])
+        if new:
+            reached[ident] = bool(r["reached_goal"])
+            times[ident] = float(r.get("reach_time_s", math.nan))
+            settled[ident] = bool(r.get("settled", False))
+        else:
+            reached[ident] = settled[ident] = bool(r.get("arrived", False))
+            times[ident] = float(r.get("arrival_time_s", math.nan))
+    return reached, times, settled
+
+
+def physical_scale_reason(manifest: Mapping[str, Any]) -> str:
+    """Why the ICAO / DO-365 / NMAC minima do not apply to a run; ``""`` when they do.
+
+    A run is at physical scale when it flies the ``flyable`` speed policy and
+    every agent has an aircraft profile: positions are then metres of an
+    airspace flown by aircraft. Under the paper policy the world is the
+    paper's dimensionless workspace (speeds in world radii per second).
+    """
+    scenario = manifest.get("scenario", {}) if isinstance(manifest, Mapping) else {}
+    sim = scenario.get("simulation", {}) if isinstance(scenario, Mapping) else {}
+    policy = sim.get("speed_policy") if isinstance(sim, Mapping) else None
+    if policy != "flyable":
+        return f"not at physical scale: speed_policy {policy or 'paper'!s} (not flyable)"
+    agents = scenario.get("agents", ())
+    missing = [str(a.get("id")) for a in agents if not a.get("aircraft")]
+    if missing:
+        return "not at physical scale: no aircraft profile for " + ", ".join(missing)
+    return ""
 
 
 def link_metrics(summary: pd.DataFrame) -> dict[str, float]:
@@ -367,11 +432,16 @@ def run_metrics(
     Keys: ``min_separation_m``, ``min_separation_norm`` (over the pair's
     clearance), ``min_horizontal_m``, ``min_vertical_m``; per minimum
     ``los_<name>_count`` / ``_duration_s`` (sums over pairs), ``_severity``
-    (max) and ``_pairs`` (pairs with a loss); ``arrived_fraction``,
-    ``time_to_goal_mean_s``, ``time_to_goal_max_s``, ``path_stretch_mean``,
-    ``path_stretch_max`` (over arrived agents), ``effort_omega_rad2ps``,
-    ``effort_speed_mps`` (means over agents), ``time_saturated_s`` (total),
-    ``delivery_ratio``, ``mean_track_age_s``, ``simulated_time_s``.
+    (max) and ``_pairs`` (pairs with a loss), NaN for the ICAO, DO-365 and
+    NMAC minima when the run is not at physical scale (``physical_scale`` 0/1);
+    ``reached_goal_fraction``, ``settled_fraction``, ``arrived_fraction`` (=
+    ``settled_fraction``), ``reached_goal_all`` (0/1), ``time_to_goal_mean_s``,
+    ``time_to_goal_max_s``, ``path_stretch_mean``, ``path_stretch_max`` (over
+    agents that reached their goals), ``effort_omega_rad2ps``,
+    ``effort_speed_mps``, ``saturated_fraction`` (means over agents),
+    ``peak_omega_radps``, ``peak_u_mps`` (max over agents),
+    ``time_saturated_s`` (total), ``delivery_ratio``, ``mean_track_age_s``,
+    ``simulated_time_s``.
     """
     radius, goal = scenario_agents(manifest)
     ids = [str(a["id"]) for a in manifest["scenario"]["agents"]]
@@ -389,7 +459,13 @@ def run_metrics(
     else:
         for k in ("min_separation_m", "min_separation_norm", "min_horizontal_m", "min_vertical_m"):
             out[k] = math.nan
+    physical = not physical_scale_reason(manifest)
+    out["physical_scale"] = float(physical)
     for m in minima:
+        if m.horizontal_m is not None and not physical:
+            for suffix in ("count", "duration_s", "severity", "pairs"):
+                out[f"los_{m.name}_{suffix}"] = math.nan
+            continue
         count = pairs[f"los_{m.name}_count"] if len(pairs) else pd.Series(dtype=float)
         out[f"los_{m.name}_count"] = float(count.sum())
         out[f"los_{m.name}_duration_s"] = (
@@ -399,14 +475,21 @@ def run_metrics(
             float(pairs[f"los_{m.name}_severity"].max()) if len(pairs) else 0.0
         )
         out[f"los_{m.name}_pairs"] = float((count > 0).sum())
-    arrived = agents[agents["arrived"]]
-    out["arrived_fraction"] = float(agents["arrived"].mean()) if len(agents) else math.nan
+    arrived = agents[agents["reached_goal"]]
+    n_agents = len(agents)
+    out["reached_goal_fraction"] = float(agents["reached_goal"].mean()) if n_agents else math.nan
+    out["settled_fraction"] = float(agents["settled"].mean()) if n_agents else math.nan
+    out["arrived_fraction"] = out["settled_fraction"]
+    out["reached_goal_all"] = float(agents["reached_goal"].all()) if n_agents else math.nan
     out["time_to_goal_mean_s"] = _mean(arrived["time_to_goal_s"])
     out["time_to_goal_max_s"] = _max(arrived["time_to_goal_s"])
     out["path_stretch_mean"] = _mean(arrived["path_stretch"])
     out["path_stretch_max"] = _max(arrived["path_stretch"])
     out["effort_omega_rad2ps"] = _mean(agents["effort_omega_rad2ps"])
     out["effort_speed_mps"] = _mean(agents["effort_speed_mps"])
+    out["saturated_fraction"] = _mean(agents["saturated_fraction"])
+    out["peak_omega_radps"] = _max(agents["peak_omega_radps"])
+    out["peak_u_mps"] = _max(agents["peak_u_mps"])
     out["time_saturated_s"] = float(agents["time_saturated_s"].sum())
     out.update(link_metrics(summary))
     out["simulated_time_s"] = float(trajectories.t_s[-1]) if len(trajectories.t_s) else 0.0

@@ -12,11 +12,23 @@ Reads files only.
   :func:`analysis.metrics.run_metrics`, plus ``los_<name>_any`` (0/1) and,
   for a 6-DOF run whose kinematic twin (same labels but the model) also
   ran, ``deviation_rms_m`` / ``deviation_max_m`` against it.
+  ``minima_reason`` says why the ICAO, DO-365 and NMAC columns of a run are
+  empty (not at physical scale, :func:`analysis.metrics.physical_scale_reason`).
 * ``batch_groups.csv``: per parameter setting (``source, model`` and the
   grid keys) and per metric: ``runs`` (in the setting), ``failed``,
   ``count`` (finite values over ok runs), ``mean``, ``std`` (ddof 1) and the
-  95 % confidence interval of the mean, ``mean -/+ t(0.975, n-1) std /
-  sqrt(n)`` (scipy.stats.t), NaN for fewer than two values.
+  95 % interval ``ci95_low, ci95_high`` by ``interval_method``
+  (:mod:`analysis.statistics`): Wilson for 0/1 measures (always within
+  [0, 1]), bootstrap percentile for ``*_fraction`` measures, Student t
+  otherwise. Then one overall row per setting without ``source`` (``source =
+  "all"``: every generator and scenario file together, e.g. per resolver).
+* ``batch_compare.csv``: one row per (``measure, resolver_a, resolver_b``)
+  and per setting of the other grid keys, over the encounters flown by both
+  (same labels but the resolver, both ok, both finite): ``n_pairs``,
+  ``mean_a, mean_b``, ``mean_difference`` (a - b) and its interval
+  ``ci95_low, ci95_high`` (``interval_method``), ``test`` (exact McNemar for
+  0/1 measures such as losses of separation, Wilcoxon signed-rank otherwise),
+  ``p_value``, and for 0/1 measures the discordant counts ``only_a, only_b``.
 
 Row orders are deterministic, so a local batch and a Dask batch of the same
 study give identical files apart from ``wall_time_s``.
@@ -31,15 +43,24 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
-from analysis.metrics import MINIMA, model_deviation, run_metrics
-from atm_dnf.run.reader import is_complete, read_batch_record, read_run_folder, read_table
+from analysis import statistics
+from analysis.metrics import MINIMA, model_deviation, physical_scale_reason, run_metrics
+from atm_dnf.run.reader import (
+    is_complete,
+    read_batch_record,
+    read_manifest,
+    read_run_folder,
+    read_table,
+)
 
 SUMMARY = "batch_summary.csv"
 GROUPS = "batch_groups.csv"
+COMPARE = "batch_compare.csv"
+RESOLVER = "planner.resolver"
+ALL_SOURCES = "all"
 LABELS = ("source", "kind", "index", "encounter", "model", "seed")
-NOT_METRICS = {"run_id", "status", "reason", "wall_time_s", *LABELS}
+NOT_METRICS = {"run_id", "status", "reason", "wall_time_s", "minima_reason", *LABELS}
 
 
 def folder_metrics(folder: Path) -> dict[str, float]:
@@ -59,8 +80,12 @@ def _plan(out: Path) -> tuple[list[str], list[str] | None]:
     return list(plan.get("grid_keys", [])), [r["run_id"] for r in plan.get("runs", [])]
 
 
-def collect(out: Path) -> pd.DataFrame:
-    """One row per finished run of the batch in ``out`` (see the module docstring)."""
+def collect(out: Path, *, recompute: bool = False) -> pd.DataFrame:
+    """One row per finished run of the batch in ``out`` (see the module docstring).
+
+    ``recompute`` measures every complete run folder again with this code
+    instead of using the metrics its record holds.
+    """
     grid_keys, planned = _plan(out)
     runs = out / "runs"
     ids = sorted(p.name for p in runs.iterdir() if p.is_dir()) if runs.is_dir() else []
@@ -84,7 +109,9 @@ def collect(out: Path) -> pd.DataFrame:
         row["status"] = record.get("status")
         row["reason"] = record.get("reason", "")
         row["wall_time_s"] = record.get("wall_time_s")
-        metrics = record.get("metrics") or {}
+        metrics = {} if recompute else (record.get("metrics") or {})
+        if is_complete(folder):
+            row["minima_reason"] = physical_scale_reason(read_manifest(folder))
         if not metrics and is_complete(folder):
             try:
                 metrics = folder_metrics(folder)
@@ -161,20 +188,35 @@ def group_keys(df: pd.DataFrame) -> list[str]:
 
 
 def confidence_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
-    """Two-sided Student-t interval of the mean of ``values`` (NaN for fewer than 2).
+    """Two-sided Student-t interval of the mean (:func:`analysis.statistics.t_interval`)."""
+    return statistics.t_interval(values, level)
 
-    :func:`scipy.stats.t.interval` with ``n - 1`` degrees of freedom around the
-    sample mean, scaled by the standard error ``s / sqrt(n)``.
-    """
-    n = len(values)
-    if n < 2:
-        return math.nan, math.nan
-    sem = float(stats.sem(values))
-    if sem == 0.0:  # every value equal: the interval is the value itself
-        mean = float(np.mean(values))
-        return mean, mean
-    lo, hi = stats.t.interval(level, n - 1, loc=float(np.mean(values)), scale=sem)
-    return float(lo), float(hi)
+
+def _group_rows(df: pd.DataFrame, keys: list[str], metrics: list[str]) -> list[dict[str, Any]]:
+    rows = []
+    for setting, g in df.groupby(keys, sort=True, dropna=False):
+        setting = setting if isinstance(setting, tuple) else (setting,)
+        ok = g[g["status"] == "ok"]
+        for metric in metrics:
+            values = ok[metric].to_numpy(dtype=float)
+            values = values[np.isfinite(values)]
+            est = statistics.estimate(values, metric)
+            row = dict(zip(keys, setting, strict=True))
+            row.update(
+                {
+                    "metric": metric,
+                    "runs": len(g),
+                    "failed": int((g["status"] != "ok").sum()),
+                    "count": len(values),
+                    "mean": est.mean,
+                    "std": float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
+                    "ci95_low": est.low,
+                    "ci95_high": est.high,
+                    "interval_method": est.method,
+                }
+            )
+            rows.append(row)
+    return rows
 
 
 def groups(df: pd.DataFrame) -> pd.DataFrame:
@@ -183,37 +225,76 @@ def groups(df: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame()
     keys = group_keys(df)
     metrics = metric_columns(df)
-    rows = []
     filled = df.copy()
     for k in keys:
         filled[k] = filled[k].astype(str)
-    for setting, g in filled.groupby(keys, sort=True, dropna=False):
-        setting = setting if isinstance(setting, tuple) else (setting,)
-        ok = g[g["status"] == "ok"]
-        for metric in metrics:
-            values = ok[metric].to_numpy(dtype=float)
-            values = values[np.isfinite(values)]
-            lo, hi = confidence_interval(values)
-            row = dict(zip(keys, setting, strict=True))
-            row.update(
-                {
-                    "metric": metric,
-                    "runs": len(g),
-                    "failed": int((g["status"] != "ok").sum()),
-                    "count": len(values),
-                    "mean": float(np.mean(values)) if len(values) else math.nan,
-                    "std": float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
-                    "ci95_low": lo,
-                    "ci95_high": hi,
-                }
-            )
-            rows.append(row)
+    rows = _group_rows(filled, keys, metrics)
+    if filled["source"].nunique() > 1:
+        overall = filled.assign(source=ALL_SOURCES)
+        rows += _group_rows(overall, keys, metrics)
     return pd.DataFrame(rows)
 
 
-def write_reports(out: Path, *, figures: bool = True) -> list[Path]:
-    """Write ``batch_summary.csv``, ``batch_groups.csv`` (and figures) into ``out``."""
-    df = collect(out)
+def compare(df: pd.DataFrame) -> pd.DataFrame:
+    """``batch_compare.csv`` rows from a batch summary (see the module docstring)."""
+    columns = [
+        "measure", "resolver_a", "resolver_b", "setting", "n_pairs", "mean_a", "mean_b",
+        "mean_difference", "ci95_low", "ci95_high", "interval_method", "test", "p_value",
+        "only_a", "only_b",
+    ]  # fmt: skip
+    if df.empty or RESOLVER not in df:
+        return pd.DataFrame(columns=columns)
+    ok = df[df["status"] == "ok"].copy()
+    others = [k for k in group_keys(df) if k not in ("source", RESOLVER)]
+    pair_keys = ["source", "kind", "index", "encounter", "seed", *others]
+    for k in pair_keys:
+        ok[k] = ok[k].astype(str)
+    ok["_pair"] = ok[pair_keys].agg("|".join, axis=1)
+    ok["_setting"] = ok[others].agg("|".join, axis=1) if others else ""
+    resolvers = sorted(ok[RESOLVER].astype(str).unique())
+    rows = []
+    for setting, g in ok.groupby("_setting", sort=True):
+        by = {r: g[g[RESOLVER].astype(str) == r].set_index("_pair") for r in resolvers}
+        for measure in metric_columns(df):
+            for i, ra in enumerate(resolvers):
+                for rb in resolvers[i + 1 :]:
+                    a = by[ra][measure]
+                    b = by[rb][measure]
+                    joined = pd.concat([a, b], axis=1, keys=["a", "b"], join="inner")
+                    joined = joined[np.isfinite(joined.to_numpy(dtype=float)).all(axis=1)]
+                    if joined.empty:
+                        continue
+                    c = statistics.paired_compare(
+                        joined["a"].to_numpy(dtype=float), joined["b"].to_numpy(dtype=float)
+                    )
+                    rows.append(
+                        {
+                            "measure": measure,
+                            "resolver_a": ra,
+                            "resolver_b": rb,
+                            "setting": setting,
+                            "n_pairs": c.n_pairs,
+                            "mean_a": c.mean_a,
+                            "mean_b": c.mean_b,
+                            "mean_difference": c.mean_difference,
+                            "ci95_low": c.low,
+                            "ci95_high": c.high,
+                            "interval_method": c.interval_method,
+                            "test": c.test,
+                            "p_value": c.p_value,
+                            "only_a": c.discordant_a,
+                            "only_b": c.discordant_b,
+                        }
+                    )
+    return pd.DataFrame(rows, columns=columns)
+
+
+def write_reports(out: Path, *, figures: bool = True, recompute: bool = False) -> list[Path]:
+    """Write ``batch_summary.csv``, ``batch_groups.csv``, ``batch_compare.csv`` (and figures).
+
+    ``recompute``: measure every run folder again (:func:`collect`).
+    """
+    df = collect(out, recompute=recompute)
     written = []
     summary_path = out / SUMMARY
     df.to_csv(summary_path, index=False)
@@ -221,6 +302,9 @@ def write_reports(out: Path, *, figures: bool = True) -> list[Path]:
     groups_path = out / GROUPS
     groups(df).to_csv(groups_path, index=False)
     written.append(groups_path)
+    compare_path = out / COMPARE
+    compare(df).to_csv(compare_path, index=False)
+    written.append(compare_path)
     if figures and not df.empty:
         from analysis.batch_plots import plot_batch
 

@@ -15,6 +15,7 @@ from analysis.metrics import (
     link_metrics,
     model_deviation,
     pair_metrics,
+    physical_scale_reason,
     run_metrics,
     trajectories_from_states,
 )
@@ -172,16 +173,18 @@ def test_run_metrics_flat_record() -> None:
     df = _crossing(0.0)
     manifest = {
         "scenario": {
+            "simulation": {"speed_policy": "flyable"},
             "agents": [
-                {"id": "A", "radius_m": 1.0, "goal_m": [14.0, 0.0, 0.0]},
-                {"id": "B", "radius_m": 1.0, "goal_m": [2.0, 14.0, 0.0]},
-            ]
+                {"id": "A", "radius_m": 1.0, "goal_m": [14.0, 0.0, 0.0], "aircraft": "c172p"},
+                {"id": "B", "radius_m": 1.0, "goal_m": [2.0, 14.0, 0.0], "aircraft": "c172p"},
+            ],
         }
     }
     summary = pd.DataFrame(
         {"agent": ["A", "B"], "arrived": [True, False], "arrival_time_s": [24.0, np.nan]}
     )
     out = run_metrics(df, summary, manifest)
+    assert out["physical_scale"] == 1.0
     assert out["min_separation_m"] == pytest.approx(math.sqrt(2.0), abs=EXACT)
     assert out["min_separation_norm"] == pytest.approx(math.sqrt(2.0) / 2.0, abs=EXACT)
     assert out["los_dnf_count"] == 1
@@ -190,3 +193,48 @@ def test_run_metrics_flat_record() -> None:
     assert out["arrived_fraction"] == 0.5
     assert out["time_to_goal_mean_s"] == 24.0
     assert math.isnan(out["delivery_ratio"])
+
+
+def test_minima_only_at_physical_scale_dnf_clearance_always() -> None:
+    df = _crossing(0.0)
+    agents = [
+        {"id": "A", "radius_m": 1.0, "goal_m": [14.0, 0.0, 0.0]},
+        {"id": "B", "radius_m": 1.0, "goal_m": [2.0, 14.0, 0.0]},
+    ]
+    paper = {"scenario": {"simulation": {"speed_policy": "paper"}, "agents": agents}}
+    summary = pd.DataFrame({"agent": ["A", "B"], "reached_goal": [True, True]})
+    out = run_metrics(df, summary, paper)
+    assert out["physical_scale"] == 0.0
+    assert out["los_dnf_count"] == 1  # the DNF clearance is always evaluated
+    for name in ("icao", "do365", "nmac"):
+        assert math.isnan(out[f"los_{name}_count"]) and math.isnan(out[f"los_{name}_pairs"])
+    assert "speed_policy paper" in physical_scale_reason(paper)
+    flyable_no_profile = {"scenario": {"simulation": {"speed_policy": "flyable"}, "agents": agents}}
+    assert "no aircraft profile for A, B" in physical_scale_reason(flyable_no_profile)
+
+
+def test_outcomes_read_from_new_and_old_summaries() -> None:
+    t = 0.1 * np.arange(11)
+    pos = np.stack([t, 0 * t, 0 * t], axis=1)
+    df = _states(t, {"A": pos})
+    new = pd.DataFrame(
+        {"agent": ["A"], "reached_goal": [True], "reach_time_s": [0.5], "settled": [False]}
+    )
+    row = agent_metrics(trajectories_from_states(df), {"A": [1.0, 0.0, 0.0]}, new).iloc[0]
+    assert bool(row["reached_goal"]) and not bool(row["settled"])
+    assert row["time_to_goal_s"] == 0.5
+    old = pd.DataFrame({"agent": ["A"], "arrived": [True], "arrival_time_s": [0.7]})
+    row = agent_metrics(trajectories_from_states(df), {"A": [1.0, 0.0, 0.0]}, old).iloc[0]
+    assert bool(row["reached_goal"]) and bool(row["settled"]) and row["time_to_goal_s"] == 0.7
+
+
+def test_peak_rates_and_saturated_fraction() -> None:
+    t = 0.1 * np.arange(11)  # 1 s of active time (the last sample holds 0 s)
+    pos = np.stack([t, 0 * t, 0 * t], axis=1)
+    omega = {"A": np.where(t < 0.45, 0.3, 0.1)}
+    u = {"A": np.where(t < 0.25, -2.0, 1.0)}
+    df = _states(t, {"A": pos}, omega_azimuth_radps=omega, u_mps=u, saturated={"A": t < 0.25})
+    row = agent_metrics(trajectories_from_states(df), {"A": [1.0, 0.0, 0.0]}).iloc[0]
+    assert row["peak_omega_radps"] == pytest.approx(0.3, abs=1e-15)
+    assert row["peak_u_mps"] == pytest.approx(2.0, abs=1e-15)
+    assert row["saturated_fraction"] == pytest.approx(0.3, abs=1e-12)  # 3 of 10 periods

@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from analysis import statistics
 from analysis.batch_plots import plot_batch, wilson_interval
-from analysis.reports import collect, confidence_interval, groups, write_reports
+from analysis.reports import collect, compare, confidence_interval, groups, write_reports
 
 T_975_DOF2 = 4.302652729911275  # scipy.stats.t.ppf(0.975, 2), from tables: 4.303
 T_975_DOF9 = 2.262157162798205  # scipy.stats.t.ppf(0.975, 9), from tables: 2.262
@@ -125,3 +126,56 @@ def test_t_interval_matches_the_textbook_formula() -> None:
     lo, hi = confidence_interval(x)
     assert lo == pytest.approx(float(np.mean(x)) - half, abs=1e-12)
     assert hi == pytest.approx(float(np.mean(x)) + half, abs=1e-12)
+
+
+def _paired_summary() -> pd.DataFrame:
+    """12 encounters x (dnf, mvp) from two generators; losses: mvp alone loses 5, dnf alone 0."""
+    rows = []
+    for k in range(12):
+        for resolver in ("dnf", "mvp"):
+            lost = resolver == "mvp" and k < 5
+            rows.append(
+                {
+                    "run_id": f"{k:08d}{resolver}",
+                    "source": "g1" if k < 6 else "g2",
+                    "kind": "random_pairwise",
+                    "index": k,
+                    "encounter": f"e{k}",
+                    "model": "kinematic",
+                    "seed": 0,
+                    "planner.resolver": resolver,
+                    "status": "ok",
+                    "reason": "",
+                    "wall_time_s": 1.0,
+                    "los_dnf_any": float(lost),
+                    "min_separation_m": 10.0 + k + (2.0 if resolver == "dnf" else 0.0),
+                    "reached_goal_fraction": 1.0 if k % 3 else 0.5,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def test_every_interval_of_a_zero_one_measure_is_within_zero_and_one() -> None:
+    g = groups(_paired_summary())
+    binary = g[g["metric"].isin(["los_dnf_any", "reached_goal_fraction"])]
+    assert len(binary) == 2 * 2 * 2 + 2 * 2  # 2 sources + "all", 2 resolvers, 2 measures
+    assert ((binary["ci95_low"] >= 0.0) & (binary["ci95_high"] <= 1.0)).all()
+    assert set(g[g["metric"] == "los_dnf_any"]["interval_method"]) == {"wilson"}
+    overall = g[(g["source"] == "all") & (g["metric"] == "los_dnf_any")]
+    mvp = overall[overall["planner.resolver"] == "mvp"].iloc[0]
+    assert mvp["count"] == 12 and mvp["mean"] == pytest.approx(5.0 / 12.0, abs=1e-15)
+    lo, hi = statistics.wilson_interval(5, 12)
+    assert mvp["ci95_low"] == pytest.approx(lo, abs=1e-9)
+    assert mvp["ci95_high"] == pytest.approx(hi, abs=1e-9)
+
+
+def test_batch_compare_pairs_the_encounters() -> None:
+    c = compare(_paired_summary())
+    loss = c[c["measure"] == "los_dnf_any"].iloc[0]
+    assert (loss["resolver_a"], loss["resolver_b"], loss["n_pairs"]) == ("dnf", "mvp", 12)
+    assert loss["test"] == "mcnemar_exact" and (loss["only_a"], loss["only_b"]) == (0, 5)
+    assert loss["p_value"] == pytest.approx(2.0 / 32.0, abs=1e-15)  # 2 x (1/2)^5
+    sep = c[c["measure"] == "min_separation_m"].iloc[0]
+    assert sep["mean_difference"] == pytest.approx(2.0, abs=1e-12)
+    assert sep["ci95_low"] == sep["ci95_high"] == pytest.approx(2.0, abs=1e-12)
+    assert sep["test"] == "wilcoxon_signed_rank"

@@ -30,6 +30,7 @@ from atm_dnf.batch.job import (
     record_failure,
     run_one,
 )
+from atm_dnf.batch.like_for_like import like_for_like
 from atm_dnf.batch.progress import ProgressBar
 from atm_dnf.batch.study import RunSpec, Study
 
@@ -63,6 +64,7 @@ def write_plan(study: Study, out: Path) -> None:
         "study_file": str(study.path),
         "grid_keys": list(study.grid_keys),
         "runs": [{"run_id": r.run_id, "labels": dict(r.labels)} for r in study.runs],
+        "like_for_like": like_for_like(study.runs),  # issue 11: what differs between resolvers
     }
     tmp = out / (PLAN + ".tmp")
     tmp.write_text(json.dumps(plan, indent=2, default=str), encoding="utf-8")

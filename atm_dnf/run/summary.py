@@ -3,13 +3,23 @@
 These are the numbers of ``summary.csv`` and ``pairs.csv``; the study metrics
 of :mod:`analysis.metrics` go further and read run folders only.
 
-Arrival: an aircraft has arrived when its centre is within the arrival radius
-of its goal and its elevation and azimuth are within the arrival angle of the
-goal's. ``arrival_time_s`` is the first log sample from which it stays arrived
-to the end of the run (paper policy) or its capture time (flyable policy,
-where the aircraft cannot stay). The arrival radius is
+Outcomes, each named for what it tests (tolerances in :class:`Tolerances`):
+
+* ``reached_goal``: the aircraft's centre is within the position tolerance of
+  its goal from some log sample on, to the end of the run (or to its capture,
+  flyable policy). ``reach_time_s`` is that first sample (NaN if never).
+* ``settled``: as ``reached_goal`` with the elevation and azimuth errors also
+  within the angle tolerance. ``settle_time_s`` likewise.
+* ``arrived`` / ``arrival_time_s`` are exactly ``settled`` / ``settle_time_s``,
+  kept so that readers of older run folders keep working.
+
+Under the flyable policy a captured aircraft (within its capture radius and
+``capture_heading_deg`` of the goal course: :mod:`atm_dnf.run.capture`) has
+reached its goal and settled at its capture time. Every angle error is wrapped
+to (-pi, pi] (an elevation error of 2 pi is zero). The position tolerance is
 ``simulation.arrival_radius_m`` or, by default, 0.02 workspace radii (paper
-policy) and the capture radius (flyable policy).
+policy) and the capture radius (flyable policy); the angle tolerance is
+``simulation.arrival_angle_deg`` (default 10 degrees).
 """
 
 from __future__ import annotations
@@ -26,7 +36,16 @@ from atm_dnf.state import FloatArray, wrap_angle
 
 @dataclass(frozen=True)
 class Tolerances:
-    """Arrival tolerances of every aircraft: radius [m] (N,) and angle [rad]."""
+    """Outcome tolerances of every aircraft.
+
+    Attributes
+    ----------
+    radius_m : ndarray, shape (N,)
+        Position tolerance of ``reached_goal`` and ``settled`` [m].
+    angle_rad : float
+        Elevation and azimuth tolerance of ``settled`` [rad] (errors wrapped
+        to (-pi, pi] first).
+    """
 
     radius_m: FloatArray
     angle_rad: float
@@ -43,6 +62,18 @@ def arrival_tolerances(scenario: Scenario, capture_radius_m: FloatArray | None) 
     else:
         radius = np.full(n, 0.02 * scenario.world.radius_m)
     return Tolerances(radius, float(np.radians(sim.arrival_angle_deg)))
+
+
+def first_of_final_run(inside: np.ndarray) -> int:
+    """Index of the first sample of the final run of True in ``inside`` (T,); -1 if it ends False.
+
+    The sample from which a condition holds to the end: ``inside[k:]`` all
+    True, ``inside[k - 1]`` False (or ``k = 0``).
+    """
+    if len(inside) == 0 or not inside[-1]:
+        return -1
+    outside = np.flatnonzero(~inside)
+    return int(outside[-1]) + 1 if len(outside) else 0
 
 
 def pair_distances(position_m: FloatArray) -> tuple[np.ndarray, FloatArray]:
@@ -95,33 +126,26 @@ def summarise_agents(
     if len(t_s) == 0:
         return pd.DataFrame({"agent": ids})
     pos_err = np.linalg.norm(position_m - goal[None], axis=2)  # (T, N)
-    el_err = orientation_rad[:, :, 1] - goal_att[None, :, 0]
+    el_err = wrap_angle(orientation_rad[:, :, 1] - goal_att[None, :, 0])
     az_err = wrap_angle(orientation_rad[:, :, 2] - goal_att[None, :, 1])
-    within = (
-        (pos_err <= tolerances.radius_m[None, :])
-        & (np.abs(el_err) <= tolerances.angle_rad)
-        & (np.abs(az_err) <= tolerances.angle_rad)
-    )
+    near = pos_err <= tolerances.radius_m[None, :]
+    aligned = (np.abs(el_err) <= tolerances.angle_rad) & (np.abs(az_err) <= tolerances.angle_rad)
     pairs, dist = pair_distances(position_m)
     both_active = active[:, pairs[:, 0]] & active[:, pairs[:, 1]]
     dist_active = np.where(both_active, dist, np.inf)
     for i, agent_id in enumerate(ids):
         captured = not np.isnan(captured_at_s[i])
         if captured:
-            k_arr = int(np.searchsorted(t_s, captured_at_s[i]))
-            k_arr = min(k_arr, len(t_s) - 1)
-            arrived, t_arr = True, float(captured_at_s[i])
+            k_cap = min(int(np.searchsorted(t_s, captured_at_s[i])), len(t_s) - 1)
+            t_cap = float(captured_at_s[i])
+            k_reach, k_settle = k_cap, k_cap
+            t_reach, t_settle = t_cap, t_cap
         else:
-            outside = np.flatnonzero(~within[:, i])
-            if len(outside) == 0:
-                k_arr = 0
-            elif outside[-1] < len(t_s) - 1:
-                k_arr = int(outside[-1]) + 1
-            else:
-                k_arr = -1
-            arrived = k_arr >= 0
-            t_arr = float(t_s[k_arr]) if arrived else float("nan")
-        k_final = k_arr if arrived and captured else len(t_s) - 1
+            k_reach = first_of_final_run(near[:, i])
+            k_settle = first_of_final_run(near[:, i] & aligned[:, i])
+            t_reach = float(t_s[k_reach]) if k_reach >= 0 else float("nan")
+            t_settle = float(t_s[k_settle]) if k_settle >= 0 else float("nan")
+        k_final = k_cap if captured else len(t_s) - 1
         involved = (pairs[:, 0] == i) | (pairs[:, 1] == i)
         min_sep = float(np.min(dist_active[:, involved])) if np.any(involved) else float("inf")
         step = np.linalg.norm(np.diff(position_m[:, i, :], axis=0), axis=1)
@@ -129,8 +153,12 @@ def summarise_agents(
         rows.append(
             {
                 "agent": agent_id,
-                "arrived": bool(arrived),
-                "arrival_time_s": t_arr,
+                "arrived": bool(k_settle >= 0),
+                "arrival_time_s": t_settle,
+                "reached_goal": bool(k_reach >= 0),
+                "reach_time_s": t_reach,
+                "settled": bool(k_settle >= 0),
+                "settle_time_s": t_settle,
                 "final_position_error_m": float(pos_err[k_final, i]),
                 "final_elevation_error_rad": float(el_err[k_final, i]),
                 "final_azimuth_error_rad": float(az_err[k_final, i]),
