@@ -8,6 +8,7 @@
 | ``summary.csv`` | agent |
 | ``pairs.csv`` | pair of agents |
 | ``events.csv`` | event |
+| ``monitors.csv`` | run: monitors of the theory's assumptions (:mod:`atm_dnf.run.monitors`) |
 | ``traffic.tlog`` | MAVLink packet (MAVLink surveillance only) |
 
 The one reader is :mod:`atm_dnf.run.reader` (light: it never imports the
@@ -29,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from atm_dnf import __version__
+from atm_dnf.run.monitors import livelock_events, with_monitor_columns, write_monitors
 from atm_dnf.run.simulation import RunResult
 from atm_dnf.run.summary import (
     arrival_tolerances,
@@ -101,6 +103,7 @@ def summary_frame(result: RunResult) -> pd.DataFrame:
         df["msgs_dropped"] = [s.dropped for s in result.link_stats]
         df["msgs_rejected"] = [s.rejected for s in result.link_stats]
         df["mean_track_age_s"] = [s.mean_track_age_s for s in result.link_stats]
+    df = with_monitor_columns(df, result)  # issue 11: monitors of the theory's assumptions
     return df
 
 
@@ -108,6 +111,7 @@ def events_frame(result: RunResult) -> pd.DataFrame:
     """``events.csv``: run events plus losses of clearance and workspace exits, by time."""
     rows = [(e.t_s, e.agent, e.kind, e.detail) for e in result.events]
     rows += separation_events(result.scenario, result.t_s, result.position_m, result.active)
+    rows += livelock_events(result)  # issue 11: monitors
     if result.status != "ok" and not any(r[2] == "run_failed" for r in rows):
         rows.append(
             (float(result.t_s[-1]) if len(result.t_s) else 0.0, "", "run_failed", result.reason)
@@ -179,6 +183,7 @@ def write_run_folder(result: RunResult, out_dir: str | Path) -> Path:
         out / "pairs.csv", index=False
     )
     events_frame(result).to_csv(out / "events.csv", index=False)
+    write_monitors(result, out)  # issue 11: monitors.csv
     (out / "scenario.toml").write_text(scenario_to_toml(result.scenario), encoding="utf-8")
     if result.tlog is not None:
         (out / "traffic.tlog").write_bytes(result.tlog)

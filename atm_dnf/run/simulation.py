@@ -41,7 +41,14 @@ from atm_dnf.run.factory import (
     make_surveillance,
 )
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.state import BoolArray, Commands, Envelope, FleetState, FloatArray
+from atm_dnf.state import (
+    BoolArray,
+    Commands,
+    Envelope,
+    FleetState,
+    FloatArray,
+    forward_unit_vector,
+)
 from atm_dnf.surveillance.tracks import LinkStatistics, Surveillance
 
 
@@ -133,6 +140,10 @@ class RunResult:
     model_diagnostics : dict of str to ndarray, shape (T, N)
         The flight model's :meth:`~atm_dnf.dynamics.base.FlightModel.diagnostics`
         at every log sample (JSBSim: autopilot references and flown commands).
+    planner_trace : PlannerTrace or None
+        What the monitors need at every planner tick (V, guard, goal-plane
+        crossings) and per physics step (limits); None for a result built
+        without a simulation.
     """
 
     scenario: Scenario
@@ -158,11 +169,201 @@ class RunResult:
     surveillance_details: dict[str, Any] | None = None
     capture_radius_m: FloatArray | None = None
     model_diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+    planner_trace: PlannerTrace | None = None
 
     @property
     def agent_ids(self) -> list[str]:
         """Agent names in index order."""
         return [a.id for a in self.scenario.agents]
+
+
+CHATTER_GAP_TICKS = 10
+"""Goal-plane crossings at most this many planner ticks apart belong to one episode."""
+CHATTER_MIN_CROSSINGS = 3
+"""An episode of at least this many crossings is chattering."""
+
+
+@dataclass
+class PlannerTrace:
+    """Monitor data of a run: P planner ticks, N aircraft (plain data).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (P,)
+        Planner tick times [s].
+    lyapunov : ndarray, shape (P,)
+        V of eq. (6) over the active aircraft at each planner tick.
+    guard_any : ndarray of bool, shape (P,)
+        Some active aircraft's speed guard clipped u at the tick.
+    crossing_any : ndarray of bool, shape (P,)
+        Some active aircraft's sgn(p_i) differs from the previous tick's
+        (p_i = (q_i - q_goal) . J(goal attitude)); False at the first tick.
+    active_ticks, guard_ticks, stale_ticks : ndarray of int, shape (N,)
+        Planner ticks at which the aircraft was active / its guard clipped u /
+        one of its neighbour tracks was older than one planner period or
+        missing (MAVLink surveillance; 0 with ideal surveillance).
+    active_steps, limited_steps : ndarray of int, shape (N,)
+        Physics steps flown active / with the held u on a speed bound of the
+        envelope (forward-only clamp) or any envelope limit clipping a command.
+    crossings, chatter_episodes : ndarray of int, shape (N,)
+        Goal-plane crossings (sgn(p_i) flips between planner ticks) and
+        chattering episodes (:data:`CHATTER_MIN_CROSSINGS` or more crossings,
+        each within :data:`CHATTER_GAP_TICKS` ticks of the previous one).
+    planner_period_s : float
+    """
+
+    t_s: FloatArray
+    lyapunov: FloatArray
+    guard_any: BoolArray
+    crossing_any: BoolArray
+    active_ticks: np.ndarray
+    guard_ticks: np.ndarray
+    stale_ticks: np.ndarray
+    active_steps: np.ndarray
+    limited_steps: np.ndarray
+    crossings: np.ndarray
+    chatter_episodes: np.ndarray
+    planner_period_s: float
+
+
+class _MonitorAccumulator:
+    """Cheap per-tick accumulators of :class:`PlannerTrace` and of the guard episodes.
+
+    Parameters
+    ----------
+    n_ticks : int
+        Planner ticks the run can have (buffers are preallocated).
+    goal_m : (N, 3); goal_dir : (N, 3) J(goal attitude); planner_period_s : float
+    speed_bounds : (lo, hi) arrays (N,) of the envelope, or None (paper policy)
+    """
+
+    def __init__(
+        self,
+        n_ticks: int,
+        goal_m: FloatArray,
+        goal_dir: FloatArray,
+        planner_period_s: float,
+        speed_bounds: tuple[FloatArray, FloatArray] | None,
+    ) -> None:
+        n = goal_m.shape[0]
+        self.goal_m, self.goal_dir = goal_m, goal_dir
+        self.period = planner_period_s
+        self.bounds = speed_bounds
+        self.t = np.full(n_ticks, np.nan)
+        self.v = np.full(n_ticks, np.nan)
+        self.guard_any = np.zeros(n_ticks, dtype=bool)
+        self.crossing_any = np.zeros(n_ticks, dtype=bool)
+        self.k = 0
+        zeros = lambda: np.zeros(n, dtype=int)  # noqa: E731
+        self.active_ticks, self.guard_ticks, self.stale_ticks = zeros(), zeros(), zeros()
+        self.active_steps, self.limited_steps = zeros(), zeros()
+        self.crossings, self.chatter_episodes = zeros(), zeros()
+        self.sign: BoolArray | None = None
+        self.last_cross = np.full(n, -(10**9))
+        self.run_len = zeros()
+        self.clamped = np.zeros(n, dtype=bool)
+        self.guard_start = np.full(n, np.nan)
+        self.guard_last_t = np.full(n, np.nan)
+        self.guard_last_k = zeros()
+        self.guard_ep_ticks = zeros()
+
+    def planner_tick(
+        self, t: float, state: FleetState, u: FloatArray, guard: BoolArray, v_terms: FloatArray
+    ) -> list[tuple[float, int, float, int]]:
+        """Record one planner tick; return the guard episodes that ended.
+
+        Returns
+        -------
+        list of (start [s], agent index, duration [s], guard ticks)
+        """
+        k, active = self.k, state.active
+        if k < len(self.t):
+            self.t[k] = t
+            self.v[k] = float(np.where(active, v_terms, 0.0).sum())
+            self.guard_any[k] = bool(guard.any())
+        self.active_ticks += active
+        self.guard_ticks += guard
+        p = np.einsum("nc,nc->n", state.position_m - self.goal_m, self.goal_dir)
+        sign = p >= 0.0
+        if self.sign is not None:
+            flipped = (sign != self.sign) & active
+            if flipped.any():
+                if k < len(self.t):
+                    self.crossing_any[k] = True
+                self.crossings += flipped
+                close = flipped & (k - self.last_cross <= CHATTER_GAP_TICKS)
+                self.run_len = np.where(flipped, np.where(close, self.run_len + 1, 1), self.run_len)
+                self.chatter_episodes += flipped & (self.run_len == CHATTER_MIN_CROSSINGS)
+                self.last_cross = np.where(flipped, k, self.last_cross)
+        self.sign = sign
+        if self.bounds is not None:
+            lo, hi = self.bounds
+            self.clamped = active & ((u <= lo) | (u >= hi))
+        self.k = k + 1
+        return self._guard_episodes(t, guard)
+
+    def _guard_episodes(self, t: float, guard: BoolArray) -> list[tuple[float, int, float, int]]:
+        """Guard episodes: guard ticks at most :data:`CHATTER_GAP_TICKS` apart are one."""
+        k = self.k - 1
+        starting = guard & np.isnan(self.guard_start)
+        self.guard_start[starting] = t
+        self.guard_ep_ticks[starting] = 0
+        self.guard_ep_ticks += guard
+        self.guard_last_k[guard] = k
+        self.guard_last_t[guard] = t
+        ending = ~guard & ~np.isnan(self.guard_start) & (k - self.guard_last_k > CHATTER_GAP_TICKS)
+        if not ending.any():
+            return []
+        ended = self._close(np.flatnonzero(ending))
+        return ended
+
+    def _close(self, agents: np.ndarray) -> list[tuple[float, int, float, int]]:
+        out = []
+        for i in agents:
+            start = float(self.guard_start[i])
+            duration = float(self.guard_last_t[i]) + self.period - start
+            out.append((start, int(i), duration, int(self.guard_ep_ticks[i])))
+        self.guard_start[agents] = np.nan
+        return out
+
+    def open_guard_episodes(self) -> list[tuple[float, int, float, int]]:
+        """Guard episodes still open at the end of the run."""
+        return self._close(np.flatnonzero(~np.isnan(self.guard_start)))
+
+    def note_tracks(self, age_s: FloatArray, valid: BoolArray, active: BoolArray) -> None:
+        """Neighbour tracks of the fleet older than one planner period, or missing."""
+        n = active.shape[0]
+        old = ~valid[:, :n] | (age_s[:, :n] > self.period + 1e-9)
+        np.fill_diagonal(old, False)
+        self.stale_ticks += active & np.any(old & active[None, :], axis=1)
+
+    def physics_step(self, active: BoolArray, saturated: BoolArray) -> None:
+        """One physics step flown: count it, and whether a limit was active."""
+        self.active_steps += active
+        self.limited_steps += active & (self.clamped | saturated)
+
+    def trace(self) -> PlannerTrace:
+        k = self.k
+        return PlannerTrace(
+            t_s=self.t[:k],
+            lyapunov=self.v[:k],
+            guard_any=self.guard_any[:k],
+            crossing_any=self.crossing_any[:k],
+            active_ticks=self.active_ticks,
+            guard_ticks=self.guard_ticks,
+            stale_ticks=self.stale_ticks,
+            active_steps=self.active_steps,
+            limited_steps=self.limited_steps,
+            crossings=self.crossings,
+            chatter_episodes=self.chatter_episodes,
+            planner_period_s=self.period,
+        )
+
+
+def _guard_event(start_s: float, agent: str, duration_s: float, ticks: int) -> RunEvent:
+    """One ``speed_guard`` event: an episode, at its first guard tick, with its duration."""
+    detail = f"|u| bound hit for {duration_s:.6g} s (at {ticks} planner ticks of it)"
+    return RunEvent(start_s, agent, "speed_guard", detail)
 
 
 def initial_fleet_state(scenario: Scenario, envelope: Envelope | None) -> FleetState:
@@ -224,6 +425,9 @@ class Simulation:
             [a.goal_attitude_rad for a in scenario.agents], dtype=float
         ).reshape(-1, 2)
         self.capture = CaptureRule.from_scenario(scenario, self.envelope)
+        self.goal_dir = forward_unit_vector(
+            self.goal_attitude_rad[:, 0], self.goal_attitude_rad[:, 1]
+        ).reshape(-1, 3)
 
     def run(self) -> RunResult:
         """Run to the scenario's duration (or until a failure) and return the log."""
@@ -231,7 +435,15 @@ class Simulation:
         n = self.scenario.n_agents
         n_log = self.n_ticks // self.log_every + 1
         buf = _LogBuffers(n_log, n)
-        run = _RunProgress.start(n, [a.id for a in self.scenario.agents])
+        env = self.envelope
+        monitor = _MonitorAccumulator(
+            self.n_ticks // self.planner_every + 1,
+            self.goal_m,
+            self.goal_dir,
+            self.planner_every / self.physics_hz,
+            None if env is None else (env.min_speed_mps, env.max_speed_mps),
+        )
+        run = _RunProgress.start(n, [a.id for a in self.scenario.agents], monitor)
         events, ids = run.events, run.ids
         status, reason = "ok", ""
         try:
@@ -244,16 +456,8 @@ class Simulation:
             events.append(RunEvent(t_fail, agent, failure.kind, failure.detail))
         finally:
             self.flight_model.close()
-        for i in range(n):
-            if run.guard_count[i]:
-                events.append(
-                    RunEvent(
-                        float(buf.last_t()),
-                        ids[i],
-                        "speed_guard",
-                        f"|u| bound hit at {int(run.guard_count[i])} planner ticks",
-                    )
-                )
+        for start, i, duration, ticks in monitor.open_guard_episodes():
+            events.append(_guard_event(start, ids[i], duration, ticks))
         link_stats = self.surveillance.statistics()
         tlog, details = surveillance_record(self.surveillance)
         self.surveillance.close()
@@ -271,6 +475,7 @@ class Simulation:
             surveillance_details=details,
             capture_radius_m=None if self.capture is None else self.capture.radius_m,
             model_diagnostics=buf.diagnostics_arrays(),
+            planner_trace=monitor.trace(),
         )
 
     def _loop(self, buf: _LogBuffers, run: _RunProgress) -> None:
@@ -292,6 +497,7 @@ class Simulation:
         dt = 1.0 / physics_hz
         events, ids = run.events, run.ids
         saturated_since_log = run.saturated_since_log
+        monitor = run.monitor
         state = flight_model.reset(initial_fleet_state(self.scenario, self.envelope))
         surveillance.reset(state, 0.0)
         for tick in range(n_ticks + 1):
@@ -322,8 +528,10 @@ class Simulation:
             if stop_when_all_arrived and not state.active.any():
                 events.append(RunEvent(t, "", "all_left", "every aircraft has left the encounter"))
                 break
+            active_before = state.active
             state = flight_model.step(commands, dt)
             saturated_since_log |= flight_model.last_saturated
+            monitor.physics_step(active_before, flight_model.last_saturated)
 
     def _plan_tick(
         self, t: float, state: FleetState, builder: ObservationBuilder, run: _RunProgress
@@ -331,7 +539,9 @@ class Simulation:
         """One planner tick at ``t`` [s]: observations, plan, capture; the held commands."""
         truth_tracks = self.surveillance.truth_tracks(t)
         if truth_tracks is None:
-            obs = builder.from_tracks(state, self.surveillance.tracks(t))
+            tracks = self.surveillance.tracks(t)
+            obs = builder.from_tracks(state, tracks)
+            run.monitor.note_tracks(tracks.age_s, tracks.valid, state.active)
         else:
             obs = builder.from_truth(state, truth_tracks.truth, truth_tracks.radius_m)
         out = self.planner.plan(obs)
@@ -340,6 +550,9 @@ class Simulation:
         run.guard_since_log |= guard
         run.phi, run.v_terms = out.phi, out.lyapunov_terms
         state, u, omega = self._apply_capture(t, state, out.u_mps, out.omega_radps, run)
+        episodes = run.monitor.planner_tick(t, state, u, guard, out.lyapunov_terms)
+        for start, i, duration, ticks in episodes:
+            run.events.append(_guard_event(start, run.ids[i], duration, ticks))
         return state, Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
 
     def _apply_capture(
@@ -397,6 +610,8 @@ class _RunProgress:
         Envelope or guard clipping since the previous log sample.
     n_captured : int
         Aircraft captured so far (the finite entries of ``captured_at``).
+    monitor : _MonitorAccumulator
+        The monitors' accumulators.
     """
 
     ids: list[str]
@@ -407,10 +622,11 @@ class _RunProgress:
     v_terms: FloatArray
     saturated_since_log: BoolArray
     guard_since_log: BoolArray
+    monitor: _MonitorAccumulator
     n_captured: int = 0
 
     @staticmethod
-    def start(n: int, ids: list[str]) -> _RunProgress:
+    def start(n: int, ids: list[str], monitor: _MonitorAccumulator) -> _RunProgress:
         """Nothing accumulated yet, for ``n`` aircraft named ``ids``."""
         return _RunProgress(
             ids=ids,
@@ -421,6 +637,7 @@ class _RunProgress:
             v_terms=np.full(n, np.nan),
             saturated_since_log=np.zeros(n, dtype=bool),
             guard_since_log=np.zeros(n, dtype=bool),
+            monitor=monitor,
         )
 
 
