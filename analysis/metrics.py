@@ -365,6 +365,34 @@ def physical_scale_reason(manifest: Mapping[str, Any]) -> str:
     return ""
 
 
+def livelocked_agents(
+    trajectories: Trajectories,
+    goal_m: Mapping[str, Sequence[float]],
+    radius_m: Mapping[str, float],
+    agents: pd.DataFrame,
+) -> int:
+    """Agents that circle without closing on their goals (the run monitors' livelock).
+
+    Computed from the logged track, so that folders written before the
+    monitors existed are measured the same way.
+    """
+    from atm_dnf.run.monitors import livelock_start
+
+    reached = dict(zip(agents["agent"], agents["reached_goal"], strict=True))
+    count = 0
+    for i, ident in enumerate(trajectories.agents):
+        act = trajectories.active[:, i]
+        start = livelock_start(
+            trajectories.t_s[act],
+            trajectories.position_m[act, i],
+            np.asarray(goal_m[ident], dtype=float),
+            bool(reached.get(ident, False)),
+            float(radius_m[ident]),
+        )
+        count += int(not math.isnan(start))
+    return count
+
+
 def link_metrics(summary: pd.DataFrame) -> dict[str, float]:
     """Delivery ratio and mean track age from ``summary.csv`` (NaN without MAVLink)."""
     if "msgs_delivered" not in summary:
@@ -440,8 +468,9 @@ def run_metrics(
     agents that reached their goals), ``effort_omega_rad2ps``,
     ``effort_speed_mps``, ``saturated_fraction`` (means over agents),
     ``peak_omega_radps``, ``peak_u_mps`` (max over agents),
-    ``time_saturated_s`` (total), ``delivery_ratio``, ``mean_track_age_s``,
-    ``simulated_time_s``.
+    ``time_saturated_s`` (total), ``livelocked_agents`` and ``livelock_any``
+    (0/1; :func:`atm_dnf.run.monitors.livelock_start` on the logged track),
+    ``delivery_ratio``, ``mean_track_age_s``, ``simulated_time_s``.
     """
     radius, goal = scenario_agents(manifest)
     ids = [str(a["id"]) for a in manifest["scenario"]["agents"]]
@@ -491,6 +520,9 @@ def run_metrics(
     out["peak_omega_radps"] = _max(agents["peak_omega_radps"])
     out["peak_u_mps"] = _max(agents["peak_u_mps"])
     out["time_saturated_s"] = float(agents["time_saturated_s"].sum())
+    livelocked = livelocked_agents(trajectories, goal, radius, agents)
+    out["livelocked_agents"] = float(livelocked)
+    out["livelock_any"] = float(livelocked > 0)
     out.update(link_metrics(summary))
     out["simulated_time_s"] = float(trajectories.t_s[-1]) if len(trajectories.t_s) else 0.0
     return out

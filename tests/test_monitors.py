@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,13 @@ import pytest
 
 from atm_dnf.paths import scenarios_dir
 from atm_dnf.run.folder import write_run_folder
-from atm_dnf.run.monitors import agent_monitors, livelock_start, reached_goal, run_monitors
+from atm_dnf.run.monitors import (
+    agent_monitors,
+    livelock_start,
+    planner_trace,
+    reached_goal,
+    run_monitors,
+)
 from atm_dnf.run.simulation import RunResult, Simulation
 from atm_dnf.scenario.loader import load_scenario
 
@@ -90,7 +97,7 @@ def test_seed_scenario_guard_events_are_episodes_at_their_first_step(
     folder = write_run_folder(seed_run, tmp_path / "run")
     events = pd.read_csv(folder / "events.csv")
     guard = events[events["kind"] == "speed_guard"]
-    trace = seed_run.planner_trace
+    trace = planner_trace(seed_run)
     assert trace is not None
     first_guard_s = trace.t_s[np.flatnonzero(trace.guard_any)[0]]
     assert guard["t_s"].min() == pytest.approx(first_guard_s, abs=1e-12)
@@ -101,3 +108,16 @@ def test_seed_scenario_guard_events_are_episodes_at_their_first_step(
     summary = pd.read_csv(folder / "summary.csv")
     assert summary["goal_plane_crossings"].sum() == 10_116
     assert not summary["livelock"].any()
+
+
+def test_monitors_figure_from_the_run_folder(tmp_path) -> None:
+    from analysis.monitor_plots import monitor_series, plot_monitors
+    from atm_dnf.run.reader import read_run_folder
+
+    sc = load_scenario(scenarios_dir() / "headon_2agents.toml")
+    sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, duration_s=2.0))
+    folder = write_run_folder(Simulation(sc).run(), tmp_path / "run")
+    series = monitor_series(read_run_folder(folder))
+    assert series["goal_distance_m"].shape == (len(series["t_s"]), 2)
+    path = plot_monitors(folder)
+    assert path == folder / "plots" / "monitors.png" and path.stat().st_size > 10_000  # [bytes]

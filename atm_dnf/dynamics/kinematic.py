@@ -32,9 +32,9 @@ class KinematicModel(FlightModel):
     """Extended 3D unicycle of eq. (1).
 
     Inactive agents (``state.active`` False) do not move. Azimuth is kept
-    wrapped to (-pi, pi]; elevation is not wrapped (it stays within +-pi/2
-    for every command the planner issues; the envelope clips it in flyable
-    mode).
+    wrapped to (-pi, pi]; elevation is not wrapped and, under the paper policy,
+    not bounded (logged elevations reached 98.6, 719 and -1,081 degrees; angle
+    errors are wrapped where they are used); the envelope clips it in flyable mode.
     """
 
     def _reset(self, initial: FleetState) -> FleetState:

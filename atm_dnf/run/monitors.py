@@ -40,7 +40,7 @@ import pandas as pd
 from atm_dnf.state import FloatArray, wrap_angle
 
 if TYPE_CHECKING:
-    from atm_dnf.run.simulation import RunResult
+    from atm_dnf.run.simulation import PlannerTrace, RunResult
 
 CROSSING_WINDOW_STEPS = 5
 """Planner steps excepted on each side of a goal-plane crossing (as tests/test_section_v.py)."""
@@ -48,6 +48,13 @@ V_TOL = 1e-9
 """An increase of V above this over one planner step counts as increasing."""
 LIVELOCK_MIN_LOOPS = 2
 """Full loops without closing on the goal, to the end of the run, that make a livelock."""
+
+
+def planner_trace(result: RunResult) -> PlannerTrace | None:
+    """The run's :class:`~atm_dnf.run.simulation.PlannerTrace` (None if it has none)."""
+    from atm_dnf.run.simulation import PlannerTrace
+
+    return None if result.planner_trace is None else PlannerTrace(**result.planner_trace)
 
 
 def _fraction(count: np.ndarray, total: np.ndarray) -> np.ndarray:
@@ -122,7 +129,7 @@ def agent_monitors(result: RunResult, reached_goal: np.ndarray) -> pd.DataFrame:
     n = sc.n_agents
     goal = np.array([a.goal_m for a in sc.agents], dtype=float).reshape(n, 3)
     radius = np.array([a.radius_m for a in sc.agents], dtype=float)
-    trace = result.planner_trace
+    trace = planner_trace(result)
     out: dict[str, Any] = {"agent": result.agent_ids}
     if trace is not None:
         out["guard_fraction"] = _fraction(trace.guard_ticks, trace.active_ticks)
@@ -165,7 +172,7 @@ def run_monitors(result: RunResult, agents: pd.DataFrame) -> dict[str, float]:
     Steps are the intervals between consecutive planner ticks.
     """
     out: dict[str, float] = {}
-    trace = result.planner_trace
+    trace = planner_trace(result)
     nan = math.nan
     keys = (
         "planner_steps guard_step_fraction crossing_window_fraction excepted_fraction "

@@ -24,6 +24,7 @@ result keeps what was logged, with ``status = "failed"`` and the reason.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -140,10 +141,11 @@ class RunResult:
     model_diagnostics : dict of str to ndarray, shape (T, N)
         The flight model's :meth:`~atm_dnf.dynamics.base.FlightModel.diagnostics`
         at every log sample (JSBSim: autopilot references and flown commands).
-    planner_trace : PlannerTrace or None
+    planner_trace : dict or None
         What the monitors need at every planner tick (V, guard, goal-plane
-        crossings) and per physics step (limits); None for a result built
-        without a simulation.
+        crossings) and per physics step (limits): the fields of
+        :class:`PlannerTrace` as a plain table (``PlannerTrace(**planner_trace)``);
+        None for a result built without a simulation.
     """
 
     scenario: Scenario
@@ -169,7 +171,7 @@ class RunResult:
     surveillance_details: dict[str, Any] | None = None
     capture_radius_m: FloatArray | None = None
     model_diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
-    planner_trace: PlannerTrace | None = None
+    planner_trace: dict[str, Any] | None = None
 
     @property
     def agent_ids(self) -> list[str]:
@@ -475,7 +477,7 @@ class Simulation:
             surveillance_details=details,
             capture_radius_m=None if self.capture is None else self.capture.radius_m,
             model_diagnostics=buf.diagnostics_arrays(),
-            planner_trace=monitor.trace(),
+            planner_trace=dataclasses.asdict(monitor.trace()),
         )
 
     def _loop(self, buf: _LogBuffers, run: _RunProgress) -> None:
