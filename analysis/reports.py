@@ -20,8 +20,9 @@ Reads files only.
   95 % interval ``ci95_low, ci95_high`` by ``interval_method``
   (:mod:`analysis.statistics`): Wilson for 0/1 measures (always within
   [0, 1]), bootstrap percentile for ``*_fraction`` measures, Student t
-  otherwise. Then one overall row per setting without ``source`` (``source =
-  "all"``: every generator and scenario file together, e.g. per resolver).
+  otherwise. When the batch has more than one source, the same rows follow
+  with ``source = "all"`` (every generator and scenario file together: one
+  overall row per resolver and metric).
 * ``batch_compare.csv``: one row per (``measure, resolver_a, resolver_b``)
   and per setting of the other grid keys, over the encounters flown by both
   (same labels but the resolver, both ok, both finite): ``n_pairs``,
