@@ -21,6 +21,9 @@ from atm_dnf.run.monitors import (
 from atm_dnf.run.simulation import RunResult, Simulation
 from atm_dnf.scenario.loader import load_scenario
 
+# one xdist worker for the module (with --dist loadgroup): the seed run is flown once
+pytestmark = pytest.mark.xdist_group("seed_monitors")
+
 README_TOL = 1e-9  # the README's stated fractions are exact ratios of planner steps
 CIRCLE_RADIUS_M = 10_000.0
 SPEED_MPS = 230.0
