@@ -137,12 +137,17 @@ def agent_monitors(result: RunResult, reached_goal: np.ndarray) -> pd.DataFrame:
         out["stale_track_fraction"] = _fraction(trace.stale_ticks, trace.active_ticks)
         out["goal_plane_crossings"] = trace.crossings
         out["chattering_episodes"] = trace.chatter_episodes
-    norm = np.linalg.norm(result.position_m, axis=2) if len(result.t_s) else np.zeros((0, n))
-    inside = norm < sc.world.radius_m
-    out["stayed_in_workspace"] = [bool(np.all(inside[result.active[:, i], i])) for i in range(n)]
+    if len(result.t_s) == 0:  # a run that failed before its first log sample
+        out["stayed_in_workspace"] = [True] * n
+        out["livelock"] = [False] * n
+        out["livelock_start_s"] = [math.nan] * n
+        return pd.DataFrame(out)
+    active = np.asarray(result.active, dtype=bool).reshape(len(result.t_s), n)
+    inside = np.linalg.norm(result.position_m, axis=2) < sc.world.radius_m
+    out["stayed_in_workspace"] = [bool(np.all(inside[active[:, i], i])) for i in range(n)]
     starts = []
     for i in range(n):
-        act = result.active[:, i]
+        act = active[:, i]
         starts.append(
             livelock_start(
                 result.t_s[act],
