@@ -196,7 +196,7 @@ def test_every_shipped_file_validates_without_warnings(
 
 
 def test_the_shipped_files_are_all_found() -> None:
-    assert (len(SCENARIOS), len(STUDIES), len(PROFILES)) == (12, 3, 3)
+    assert (len(SCENARIOS), len(STUDIES), len(PROFILES)) == (12, 7, 3)
 
 
 def test_a_setting_the_kind_ignores_is_a_warning(

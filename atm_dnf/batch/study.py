@@ -35,13 +35,14 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from atm_dnf.batch.overrides import apply_overrides, key_problem
-from atm_dnf.errors import InputError
+from atm_dnf.errors import InputError, InputWarning
 from atm_dnf.generators import GENERATORS, generate
 from atm_dnf.scenario.loader import load_scenario, scenario_to_toml
 from atm_dnf.scenario.model import Scenario
@@ -316,6 +317,7 @@ def load_study(path: str | Path) -> Study:
     study_keys = {k: "set" for k in fixed} | {k: "grid" for k in grid_keys}
     runs: list[RunSpec] = []
     seen: set[str] = set()
+    run_warnings: list[set[str]] = []  # the ignored-setting warnings of each run
     for source in sources:
         for model, seed in itertools.product(models, seeds):
             for combo in combos:
@@ -326,10 +328,13 @@ def load_study(path: str | Path) -> Study:
                     overrides["simulation.seed"] = seed
                 overrides.update(zip(grid_keys, combo, strict=True))
                 try:
-                    scenario = apply_overrides(source.scenario, overrides, str(path))
+                    with warnings.catch_warnings(record=True) as caught:
+                        warnings.simplefilter("always", InputWarning)
+                        scenario = apply_overrides(source.scenario, overrides, str(path))
                 except InputError as err:
                     check.extend(_prefixed(err.problems, str(path), study_keys))
                     continue
+                run_warnings.append({str(w.message) for w in caught})
                 ident = run_id(scenario)
                 if ident in seen:
                     continue  # the same resolved scenario twice: run it once
@@ -345,4 +350,18 @@ def load_study(path: str | Path) -> Study:
                 labels.update(zip(grid_keys, combo, strict=True))
                 runs.append(RunSpec(ident, scenario, labels, dict(source.geometry)))
     check.raise_if_any()
+    _warn_settings_no_run_reads(run_warnings)
     return Study(name, description, path, grid_keys, tuple(runs))
+
+
+def _warn_settings_no_run_reads(run_warnings: list[set[str]]) -> None:
+    """Warn about a setting only if every run of the study ignores it.
+
+    A study crosses kinds on purpose: ``planner.k`` set for a grid of resolvers
+    is read by the DNF runs and ignored by the baselines, and that is the
+    like-for-like comparison, not a mistake.
+    """
+    if not run_warnings:
+        return
+    for line in sorted(set.intersection(*run_warnings)):
+        warnings.warn(line, InputWarning, stacklevel=3)
