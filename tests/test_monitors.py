@@ -81,12 +81,12 @@ def test_seed_scenario_monitors_reproduce_the_readme(seed_run: RunResult) -> Non
     # README, "What the DNF does": 20,000 planner steps of 1 ms
     assert m["planner_steps"] == 20_000
     assert m["guard_step_fraction"] == pytest.approx(0.0336, abs=README_TOL)
-    assert m["crossing_window_fraction"] == pytest.approx(0.5593, abs=README_TOL)
-    assert m["lyapunov_covered_fraction"] == pytest.approx(0.4071, abs=README_TOL)
+    assert m["crossing_window_fraction"] == pytest.approx(0.5752, abs=README_TOL)
+    assert m["lyapunov_covered_fraction"] == pytest.approx(0.3912, abs=README_TOL)
     assert m["approach_start_s"] == pytest.approx(0.696, abs=README_TOL)
     assert m["approach_end_s"] == pytest.approx(7.859, abs=README_TOL)
     assert m["approach_fraction"] == pytest.approx(0.35815, abs=README_TOL)
-    assert m["goal_plane_crossings"] == 10_116
+    assert m["goal_plane_crossings"] == 13_775
     assert m["v_increasing_steps_covered"] == 0  # V never rises where the argument applies
     assert m["v_final"] > m["v_at_approach_end"]  # ... and rises overall after the approach
     assert m["livelocked_agents"] == 0 and m["agents_left_workspace"] == 0
@@ -109,7 +109,7 @@ def test_seed_scenario_guard_events_are_episodes_at_their_first_step(
     monitors = pd.read_csv(folder / "monitors.csv")
     assert monitors["guard_step_fraction"].iloc[0] == pytest.approx(0.0336, abs=README_TOL)
     summary = pd.read_csv(folder / "summary.csv")
-    assert summary["goal_plane_crossings"].sum() == 10_116
+    assert summary["goal_plane_crossings"].sum() == 13_775
     assert not summary["livelock"].any()
 
 

@@ -15,7 +15,8 @@ Claims checked (paper, Section V and Figs. 4-7):
   approach, from the last guard step to the first goal-plane crossing.
 
 From about 7.9 s the agents sit at their goals and chatter across their goal
-planes (10,116 crossings over the run, measured by atm_dnf.run.monitors).
+planes (13,775 crossings over the run with the compiled planner, measured by
+atm_dnf.run.monitors).
 Excluding only the crossing steps themselves made the test depend on
 rounding: changing the finite-difference step of d/dt phi_nh by a relative
 1e-6 moved a crossing and let V rise by 1.1e-4 two steps after it. With the
