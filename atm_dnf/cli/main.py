@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "atm_dnf.cli.generate",
     "atm_dnf.cli.batch",
     "atm_dnf.cli.compare",
+    "atm_dnf.cli.search",
 )
 
 
