@@ -16,6 +16,8 @@ import typing
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from atm_dnf.batch.overrides import apply_overrides
 from atm_dnf.errors import InputError
 from atm_dnf.generators import GENERATORS, CommonParams, GeometryError, parse_generator_params
@@ -28,7 +30,18 @@ if TYPE_CHECKING:
 
 
 class Infeasible(Exception):
-    """A point of the box that gives no valid encounter (the reason is the message)."""
+    """A point of the box that gives no valid encounter (the reason is the message).
+
+    Attributes
+    ----------
+    geometry : bool
+        True when the generator found no geometry (other points may fit),
+        False when a value is invalid (an override out of its range).
+    """
+
+    def __init__(self, reason: str, *, geometry: bool) -> None:
+        super().__init__(reason)
+        self.geometry = geometry
 
 
 def generator_fields(kind: str) -> dict[str, Any]:
@@ -94,38 +107,63 @@ def evaluation_scenarios(
         encounter = _generate_one(spec.generator, spec.encounter_seed, 0, common, own)
         scenario = apply_overrides(encounter.scenario, overrides, str(spec.path))
     except GeometryError as err:
-        raise Infeasible(str(err)) from None
+        raise Infeasible(str(err), geometry=True) from None
     except InputError as err:
-        raise Infeasible("; ".join(err.problems)) from None
+        raise Infeasible("; ".join(err.problems), geometry=False) from None
     if spec.model == "both":
         return comparison_scenarios(scenario)
     return (scenario,)
 
 
-def probe_problems(spec: SearchSpec) -> list[str]:
-    """Problems found by building the box's centre, and each scenario key at its bounds.
+PROBE_POINTS = 64
+"""Seeded uniform points tried when the box's centre admits no geometry."""
 
-    Catches what only a built scenario shows (a scenario key's value out of
-    its range, a profile the model needs, a box whose centre admits no
-    encounter) before anything runs.
+
+def _builds(spec: SearchSpec, point: Sequence[float]) -> Infeasible | None:
+    """None when ``point`` gives every resolver's scenarios, else why not."""
+    for resolver in spec.resolvers:
+        try:
+            evaluation_scenarios(spec, resolver, point)
+        except Infeasible as err:
+            return err
+    return None
+
+
+def probe_problems(spec: SearchSpec) -> list[str]:
+    """Problems found by building scenarios of the box before anything runs.
+
+    Builds the box's centre (when no geometry fits there, the first of
+    :data:`PROBE_POINTS` seeded uniform points that fits) and each scenario
+    key at both bounds: catches a scenario key's value out of its range, a
+    profile the model needs, or a box where no encounter fits.
     """
     centre = [0.0 if d.integer else 0.5 * (d.lo + d.hi) for d in spec.dimensions]
+    why = _builds(spec, centre)
+    if why is not None and why.geometry:
+        rng = np.random.default_rng(0)
+        for _ in range(PROBE_POINTS):
+            point = [
+                float(rng.integers(0, int(d.hi) + 1)) if d.integer else rng.uniform(d.lo, d.hi)
+                for d in spec.dimensions
+            ]
+            if _builds(spec, point) is None:
+                centre, why = point, None
+                break
+    if why is not None:
+        where = "centre" if not why.geometry else f"centre or {PROBE_POINTS} random points"
+        return [f"{spec.path}: search.box: expected encounters in the box ({where}), got: {why}"]
     lines: list[str] = []
-    points: list[tuple[str, list[float]]] = [("centre", centre)]
     for i, dim in enumerate(spec.dimensions):
-        if dim.scenario_key:
-            for bound in (dim.lo, dim.hi):
-                point = list(centre)
-                point[i] = bound
-                points.append((dim.name, point))
-    for what, point in points:
-        for resolver in spec.resolvers:
-            try:
-                evaluation_scenarios(spec, resolver, point)
-            except Infeasible as err:
-                label = "search.box" if what == "centre" else f"search.box.{what}"
-                line = f"{spec.path}: {label}: expected a valid encounter at the {what}"
-                line += f" of the box, got: {err}"
-                if line not in lines:
-                    lines.append(line)
+        if not dim.scenario_key:
+            continue
+        for bound in (dim.lo, dim.hi):
+            point = list(centre)
+            point[i] = bound
+            err = _builds(spec, point)
+            if err is not None and not err.geometry:
+                lines.append(
+                    f"{spec.path}: search.box.{dim.name}: expected bounds the scenario accepts,"
+                    f" got {bound!r}: {err}"
+                )
+                break
     return lines
