@@ -34,6 +34,9 @@ population = 5
 """
 
 
+LATENCY = '"surveillance.latency_s" = [{}, 1.0]'
+
+
 def _spec(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "spec.toml"
     path.write_text(text, encoding="utf-8")
@@ -65,14 +68,14 @@ def test_the_shipped_spec_is_a_search_spec_and_valid() -> None:
         ("relative_bearing_deg = [120.0, 180.0]", "relative_bearing_deg = [120.0, 270.0]", "range"),
         ("miss_horizontal_m = [0.0, 0.15]", "t_cpa_s = [-1.0, 1.0]", "t_cpa_s"),
         ('objective = "min_separation"', 'objective = "model_deviation"', "search.model"),
-        ('"surveillance.latency_s" = [0.0, 1.0]', '"surveillance.latency_s" = [-1.0, 1.0]', "latency"),
+        (LATENCY.format(0.0), LATENCY.format(-1.0), "latency"),
     ],
     ids=["unknown", "empty_box", "bearing_range", "t_cpa_range", "two_models", "scenario_key"],
 )
 def test_an_invalid_spec_exits_2_with_one_line_before_any_run(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str, new: str, key: str
 ) -> None:
-    text = VALID.replace("[search.box]", '[search.box]\n"surveillance.latency_s" = [0.0, 1.0]')
+    text = VALID.replace("[search.box]", "[search.box]\n" + LATENCY.format(0.0))
     assert old in text
     path = _spec(tmp_path, text.replace(old, new))
     out = tmp_path / "out"

@@ -133,8 +133,8 @@ def plot_convergence(spec: SearchSpec, rows: Sequence[Evaluation], path: Path) -
             ax.step(xs, ys, where="post", label=resolver)
     ax.set_xlabel("evaluations")
     worse = "lower" if objective.sense == "min" else "higher"
-    ax.set_ylabel(f"worst {spec.objective} so far [{objective.unit}] ({worse} = worse)")
-    ax.set_title(f"search {spec.name}: {spec.generator}, {spec.model}")
+    ax.set_ylabel(f"worst {spec.objective} so far [{objective.unit}]")
+    ax.set_title(f"{spec.name}: {spec.generator}, {spec.model} ({worse} = worse)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()

@@ -22,7 +22,6 @@ from atm_dnf.batch.overrides import apply_overrides
 from atm_dnf.errors import InputError
 from atm_dnf.generators import GENERATORS, CommonParams, GeometryError, parse_generator_params
 from atm_dnf.generators import generate_one as _generate_one
-from atm_dnf.run.comparison import comparison_scenarios
 from atm_dnf.scenario.model import Scenario
 
 if TYPE_CHECKING:
@@ -111,6 +110,8 @@ def evaluation_scenarios(
     except InputError as err:
         raise Infeasible("; ".join(err.problems), geometry=False) from None
     if spec.model == "both":
+        from atm_dnf.run.comparison import comparison_scenarios  # loads the simulator
+
         return comparison_scenarios(scenario)
     return (scenario,)
 
