@@ -3,7 +3,8 @@
 A search run in its own process group is killed (SIGKILL, workers included)
 once its history holds :data:`KILL_AFTER` rows (a condition, not a sleep),
 then run again in the same folder: its history must equal, byte for byte,
-that of an uninterrupted search of the same spec. ``atm-dnf run
+that of an uninterrupted search of the same spec, and so must the history of
+the same search evaluated on a real Dask cluster. ``atm-dnf run
 worst_none.toml`` must give exactly the objective the summary reports.
 """
 
@@ -23,6 +24,7 @@ import pytest
 from atm_dnf.cli.main import main
 from atm_dnf.search.objective import objective_value
 from tests.search_specs import HEAD_ON, write_spec
+from tests.test_batch_run import dask_cluster  # noqa: F401  (a real scheduler, two workers)
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("search_resume")]
 
@@ -115,3 +117,15 @@ def test_a_foreign_or_other_search_folder_is_refused(
     assert len(problems) == 2
     assert "without search_marker.json" in problems[0]
     assert "another search" in problems[1]
+
+
+def test_a_dask_cluster_gives_the_same_history(
+    searched: tuple[Path, Path],
+    dask_cluster: str,  # noqa: F811
+    tmp_path: Path,
+) -> None:
+    spec, whole = searched
+    out = tmp_path / "dask"
+    command = ["search", str(spec), "--out", str(out), "--scheduler", dask_cluster]
+    assert main([*command, "--no-figures"]) == 0
+    assert (out / "search_history.csv").read_bytes() == (whole / "search_history.csv").read_bytes()
