@@ -20,7 +20,7 @@ from tests.search_specs import PAIRWISE, write_spec
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("search_dnf")]
 
-BUDGET, POPULATION = 30, 6
+BUDGET, POPULATION = 60, 6
 SEEDS = (1, 2, 3)
 
 
@@ -33,7 +33,7 @@ def _worst(tmp_path: Path, method: str, seed: int) -> float:
         population=POPULATION,
         seed=seed,
         method=method,
-        rate=100,
+        rate=50,
         name=f"{method}_{seed}.toml",
     )
     outcome = run_search(
