@@ -32,7 +32,9 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = sorted(
-    p for p in (REPO / "scenarios").rglob("*.toml") if "studies" not in p.relative_to(REPO).parts
+    p
+    for p in (REPO / "scenarios").rglob("*.toml")
+    if not {"studies", "search"} & set(p.relative_to(REPO).parts)  # studies, search specs
 )
 
 ANGLE_TOL = 1e-15  # [rad] degrees -> radians is one correctly rounded multiplication
