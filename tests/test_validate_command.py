@@ -20,6 +20,7 @@ from atm_dnf.scenario.model import MAVLINK_MAX_FLEET
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
 STUDIES = sorted((REPO / "scenarios" / "studies").glob("*.toml"))
+SEARCH_SPECS = sorted((REPO / "scenarios" / "search").glob("*.toml"))
 PROFILES = sorted((REPO / "aircraft").glob("*.toml"))
 
 HEAD = """\
@@ -185,7 +186,9 @@ def test_every_kind_has_its_own_markers() -> None:
     assert {kind.name for kind in KINDS} == {"scenario", "study", "aircraft profile"}
 
 
-@pytest.mark.parametrize("path", SCENARIOS + STUDIES + PROFILES, ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "path", SCENARIOS + STUDIES + PROFILES + SEARCH_SPECS, ids=lambda p: p.stem
+)
 def test_every_shipped_file_validates_without_warnings(
     path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -196,7 +199,7 @@ def test_every_shipped_file_validates_without_warnings(
 
 
 def test_the_shipped_files_are_all_found() -> None:
-    assert (len(SCENARIOS), len(STUDIES), len(PROFILES)) == (12, 7, 3)
+    assert (len(SCENARIOS), len(STUDIES), len(PROFILES), len(SEARCH_SPECS)) == (12, 7, 3, 1)
 
 
 def test_a_setting_the_kind_ignores_is_a_warning(

@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "atm_dnf.cli.compare",
     "atm_dnf.cli.import_",
     "atm_dnf.cli.export",
+    "atm_dnf.cli.search",
 )
 
 

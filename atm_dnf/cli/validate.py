@@ -8,11 +8,11 @@ its name or folder, by the top-level keys of its TOML table:
 | scenario | ``[[agents]]`` | :func:`atm_dnf.scenario.loader.load_scenario` (``run``) |
 | study | ``[[scenarios]]`` or ``[[generators]]`` | :func:`atm_dnf.batch.study.load_study`: every run built and checked (``batch``) |
 | aircraft profile | ``[jsbsim]`` or ``[envelope]`` | :func:`atm_dnf.profiles.load_profile` |
+| search spec | ``[search]`` | :func:`atm_dnf.search.spec.load_search_spec` (``search``) |
 
 A file with none of these keys is checked as a scenario (so that a scenario
 missing its agents is told so); a file with the keys of two kinds is a
-problem. Search specs (a later issue) get a row here: their marker
-(``[search]``) and their loader in :data:`KINDS`.
+problem.
 
 Prints ``FILE: ok (...)`` per valid file and returns 0; otherwise collects
 the problems of every file into one :class:`InputError` (exit 2, one line
@@ -32,6 +32,7 @@ from atm_dnf.batch.study import load_study
 from atm_dnf.errors import InputError
 from atm_dnf.profiles import load_profile
 from atm_dnf.scenario.loader import load_scenario
+from atm_dnf.search.spec import load_search_spec
 from atm_dnf.validation.tables import read_toml
 
 
@@ -49,6 +50,11 @@ def _profile(path: Path) -> str:
     return "aircraft profile"
 
 
+def _search_spec(path: Path) -> str:
+    spec = load_search_spec(path)
+    return f"search spec, {len(spec.resolvers)} resolvers x {spec.budget} evaluations"
+
+
 @dataclass(frozen=True)
 class FileKind:
     """One kind of input file: the top-level keys that mark it and its full check."""
@@ -62,6 +68,7 @@ KINDS = (
     FileKind("scenario", ("agents",), _scenario),
     FileKind("study", ("scenarios", "generators"), _study),
     FileKind("aircraft profile", ("jsbsim", "envelope"), _profile),
+    FileKind("search spec", ("search",), _search_spec),
 )
 """Every kind ``validate`` knows, in the order of :func:`detect_kind`'s fallback."""
 
