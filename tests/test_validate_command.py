@@ -183,7 +183,7 @@ def test_a_file_of_two_kinds_is_one_problem(
 def test_every_kind_has_its_own_markers() -> None:
     markers = [m for kind in KINDS for m in kind.markers]
     assert len(markers) == len(set(markers))
-    assert {kind.name for kind in KINDS} == {"scenario", "study", "aircraft profile"}
+    assert {kind.name for kind in KINDS} == {"scenario", "study", "aircraft profile", "search spec"}
 
 
 @pytest.mark.parametrize(
