@@ -10,6 +10,14 @@ to the end of the run (paper policy) or its capture time (flyable policy,
 where the aircraft cannot stay). The arrival radius is
 ``simulation.arrival_radius_m`` or, by default, 0.02 workspace radii (paper
 policy) and the capture radius (flyable policy).
+
+Pairs at scale: up to :data:`ALL_PAIRS_MAX_AGENTS` aircraft every pair is
+evaluated (``pairs.csv`` lists all N (N - 1) / 2); beyond, only the pairs whose
+centres came within :data:`PAIR_REACH_CLEARANCES` times their clearance at some
+log sample while both were in the encounter (found with a
+:class:`scipy.spatial.cKDTree` per sample). Every loss of clearance lies
+inside that distance, so ``violated`` pairs, ``events.csv`` and
+``min_separation_m`` (the nearest neighbour per sample) stay exact.
 """
 
 from __future__ import annotations
@@ -18,10 +26,19 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import FloatArray, wrap_angle
+
+
+ALL_PAIRS_MAX_AGENTS = 64
+"""Up to this many aircraft, ``pairs.csv`` and the pair metrics cover every pair."""
+
+PAIR_REACH_CLEARANCES = 10.0
+"""Beyond :data:`ALL_PAIRS_MAX_AGENTS`, a pair is listed when its centre distance
+came within this many clearances (r_a + r_b) at a log sample, both active."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +85,117 @@ def pair_distances(position_m: FloatArray) -> tuple[np.ndarray, FloatArray]:
     return np.stack([a, b], axis=1), distance
 
 
+def _centre_distance(position_m: FloatArray, a: np.ndarray, b: np.ndarray) -> FloatArray:
+    """|q_a - q_b| [m] of pairs (a[p], b[p]) at one sample, summed as :func:`pdist` sums.
+
+    Parameters
+    ----------
+    position_m : ndarray, shape (N, 3); a, b : ndarray of int, shape (P,)
+
+    Returns
+    -------
+    ndarray, shape (P,)
+    """
+    d = position_m[a] - position_m[b]
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+
+
+def _present(position_m: FloatArray, active: np.ndarray) -> np.ndarray:
+    """Indices of the aircraft in the encounter at one sample (active, finite position)."""
+    return np.flatnonzero(active & np.all(np.isfinite(position_m), axis=1))
+
+
+@dataclass(frozen=True)
+class NearPairSamples:
+    """Every (pair, log sample) at which a pair was within reach, both aircraft active.
+
+    ``a < b`` are aircraft indices, ``k`` the log sample index and ``distance_m``
+    the centre distance, all shape (M,), sorted by (a, b, k).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    k: np.ndarray
+    distance_m: FloatArray
+
+
+def near_pair_samples(
+    position_m: FloatArray, active: np.ndarray, radius_m: FloatArray, reach_clearances: float
+) -> NearPairSamples:
+    """The samples at which pairs came within ``reach_clearances`` x (r_a + r_b).
+
+    One :class:`scipy.spatial.cKDTree` per log sample finds the candidates
+    within ``reach_clearances`` x twice the largest radius; each candidate's
+    distance is then computed as :func:`pair_distances` computes it and kept
+    when within its own pair's reach.
+
+    Parameters
+    ----------
+    position_m : ndarray, shape (T, N, 3)
+    active : ndarray of bool, shape (T, N)
+    radius_m : ndarray, shape (N,)
+        Protected radii; a pair's clearance is r_a + r_b.
+    reach_clearances : float
+        The stated distance, in clearances (:data:`PAIR_REACH_CLEARANCES`).
+    """
+    t_count, n = position_m.shape[:2]
+    query_m = reach_clearances * 2.0 * float(np.max(radius_m, initial=0.0)) * (1.0 + 1e-9)
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, FloatArray]] = []
+    for k in range(t_count):
+        present = _present(position_m[k], active[k])
+        if len(present) < 2:
+            continue
+        found = cKDTree(position_m[k, present]).query_pairs(query_m, output_type="ndarray")
+        a = np.minimum(present[found[:, 0]], present[found[:, 1]])
+        b = np.maximum(present[found[:, 0]], present[found[:, 1]])
+        dist = _centre_distance(position_m[k], a, b)
+        keep = dist <= reach_clearances * (radius_m[a] + radius_m[b])
+        parts.append((a[keep], b[keep], np.full(int(keep.sum()), k), dist[keep]))
+    if not parts:
+        empty = np.empty(0, dtype=np.intp)
+        return NearPairSamples(empty, empty, empty, np.empty(0))
+    a, b, k, dist = (np.concatenate(c) for c in zip(*parts, strict=True))
+    order = np.lexsort((k, b, a))
+    return NearPairSamples(a[order], b[order], k[order], dist[order])
+
+
+def min_separation(
+    position_m: FloatArray, active: np.ndarray, *, all_pairs_max_agents: int = ALL_PAIRS_MAX_AGENTS
+) -> FloatArray:
+    """Each aircraft's smallest centre distance to another while both are active.
+
+    Up to ``all_pairs_max_agents`` aircraft, the minimum over every pair of
+    :func:`pair_distances`; beyond, the nearest neighbour per log sample (a
+    :class:`scipy.spatial.cKDTree`), which is the same minimum.
+
+    Parameters
+    ----------
+    position_m : ndarray, shape (T, N, 3); active : ndarray of bool, shape (T, N)
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        [m]; inf for an aircraft that never shared the encounter with another.
+    """
+    t_count, n = position_m.shape[:2]
+    best = np.full(n, np.inf)
+    if n <= all_pairs_max_agents:
+        pairs, dist = pair_distances(position_m)
+        both = active[:, pairs[:, 0]] & active[:, pairs[:, 1]]
+        pair_min = np.min(np.where(both, dist, np.inf), axis=0, initial=np.inf)
+        np.minimum.at(best, pairs[:, 0], pair_min)
+        np.minimum.at(best, pairs[:, 1], pair_min)
+        return best
+    for k in range(t_count):
+        present = _present(position_m[k], active[k])
+        if len(present) < 2:
+            continue
+        _, nearest = cKDTree(position_m[k, present]).query(position_m[k, present], k=2)
+        dist = _centre_distance(position_m[k], present, present[nearest[:, 1]])
+        best[present] = np.minimum(best[present], dist)
+    return best
+
+
 def summarise_agents(
     scenario: Scenario,
     t_s: FloatArray,
@@ -102,9 +230,7 @@ def summarise_agents(
         & (np.abs(el_err) <= tolerances.angle_rad)
         & (np.abs(az_err) <= tolerances.angle_rad)
     )
-    pairs, dist = pair_distances(position_m)
-    both_active = active[:, pairs[:, 0]] & active[:, pairs[:, 1]]
-    dist_active = np.where(both_active, dist, np.inf)
+    min_separation_m = min_separation(position_m, active)
     for i, agent_id in enumerate(ids):
         captured = not np.isnan(captured_at_s[i])
         if captured:
@@ -122,8 +248,7 @@ def summarise_agents(
             arrived = k_arr >= 0
             t_arr = float(t_s[k_arr]) if arrived else float("nan")
         k_final = k_arr if arrived and captured else len(t_s) - 1
-        involved = (pairs[:, 0] == i) | (pairs[:, 1] == i)
-        min_sep = float(np.min(dist_active[:, involved])) if np.any(involved) else float("inf")
+        min_sep = float(min_separation_m[i])
         step = np.linalg.norm(np.diff(position_m[:, i, :], axis=0), axis=1)
         moving = active[1:, i] | active[:-1, i]
         rows.append(
@@ -147,42 +272,68 @@ def summarise_agents(
 
 
 def summarise_pairs(
-    scenario: Scenario, t_s: FloatArray, position_m: FloatArray, active: np.ndarray
+    scenario: Scenario,
+    t_s: FloatArray,
+    position_m: FloatArray,
+    active: np.ndarray,
+    *,
+    all_pairs_max_agents: int = ALL_PAIRS_MAX_AGENTS,
+    reach_clearances: float = PAIR_REACH_CLEARANCES,
 ) -> pd.DataFrame:
     """One row per pair: ``agent_a, agent_b, min_distance_m, time_of_min_s, clearance_m, violated``.
 
-    Distances count only while both aircraft are in the encounter.
+    Distances count only while both aircraft are in the encounter. Up to
+    ``all_pairs_max_agents`` aircraft every pair has a row; beyond, the pairs
+    that came within ``reach_clearances`` clearances (module docstring), in
+    the same order.
     """
     ids = [a.id for a in scenario.agents]
     radius = np.array([a.radius_m for a in scenario.agents], dtype=float)
     columns = ["agent_a", "agent_b", "min_distance_m", "time_of_min_s", "clearance_m", "violated"]
     if len(ids) < 2 or len(t_s) == 0:
         return pd.DataFrame(columns=columns)
-    pairs, dist = pair_distances(position_m)
-    both = active[:, pairs[:, 0]] & active[:, pairs[:, 1]]
-    dist = np.where(both, dist, np.inf)
-    k_min = np.argmin(dist, axis=0)
+    if len(ids) <= all_pairs_max_agents:
+        pairs, dist = pair_distances(position_m)
+        both = active[:, pairs[:, 0]] & active[:, pairs[:, 1]]
+        dist = np.where(both, dist, np.inf)
+        k_min = np.argmin(dist, axis=0)
+        d_min = dist[k_min, np.arange(len(pairs))]
+    else:  # pairs at scale: the first sample of each near pair's smallest distance
+        near = near_pair_samples(position_m, active, radius, reach_clearances)
+        order = np.lexsort((near.k, near.distance_m, near.b, near.a))
+        a, b, k, d = near.a[order], near.b[order], near.k[order], near.distance_m[order]
+        first = np.flatnonzero(np.r_[True, (a[1:] != a[:-1]) | (b[1:] != b[:-1])])
+        pairs, k_min, d_min = np.stack([a[first], b[first]], axis=1), k[first], d[first]
     rows = []
     for p, (a, b) in enumerate(pairs):
         clearance = float(radius[a] + radius[b])
-        d_min = float(dist[k_min[p], p])
+        d_p = float(d_min[p])
         rows.append(
             {
                 "agent_a": ids[a],
                 "agent_b": ids[b],
-                "min_distance_m": d_min,
-                "time_of_min_s": float(t_s[k_min[p]]) if np.isfinite(d_min) else float("nan"),
+                "min_distance_m": d_p,
+                "time_of_min_s": float(t_s[k_min[p]]) if np.isfinite(d_p) else float("nan"),
                 "clearance_m": clearance,
-                "violated": bool(d_min < clearance),
+                "violated": bool(d_p < clearance),
             }
         )
     return pd.DataFrame(rows, columns=columns)
 
 
 def separation_events(
-    scenario: Scenario, t_s: FloatArray, position_m: FloatArray, active: np.ndarray
+    scenario: Scenario,
+    t_s: FloatArray,
+    position_m: FloatArray,
+    active: np.ndarray,
+    *,
+    all_pairs_max_agents: int = ALL_PAIRS_MAX_AGENTS,
 ) -> list[tuple[float, str, str, str]]:
     """Starts of every loss of clearance and every exit from the workspace.
+
+    Beyond ``all_pairs_max_agents`` aircraft only the pairs that came within
+    one clearance are examined (a loss of clearance needs no more), with the
+    same events in the same order.
 
     Returns
     -------
@@ -193,20 +344,33 @@ def separation_events(
     events: list[tuple[float, str, str, str]] = []
     if len(t_s) == 0:
         return events
-    pairs, dist = pair_distances(position_m)
-    for p, (a, b) in enumerate(pairs):
-        clearance = radius[a] + radius[b]
-        inside = (dist[:, p] < clearance) & active[:, a] & active[:, b]
-        starts = np.flatnonzero(inside & ~np.concatenate([[False], inside[:-1]]))
-        for k in starts:
-            events.append(
-                (
-                    float(t_s[k]),
-                    ids[a],
-                    "loss_of_clearance",
-                    f"{ids[a]}-{ids[b]} at {dist[k, p]:.4g} m < clearance {clearance:.4g} m",
-                )
+
+    def lost(k: int, a: int, b: int, d: float, clearance: float) -> None:
+        events.append(
+            (
+                float(t_s[k]),
+                ids[a],
+                "loss_of_clearance",
+                f"{ids[a]}-{ids[b]} at {d:.4g} m < clearance {clearance:.4g} m",
             )
+        )
+
+    if len(ids) <= all_pairs_max_agents:
+        pairs, dist = pair_distances(position_m)
+        for p, (a, b) in enumerate(pairs):
+            clearance = radius[a] + radius[b]
+            inside = (dist[:, p] < clearance) & active[:, a] & active[:, b]
+            starts = np.flatnonzero(inside & ~np.concatenate([[False], inside[:-1]]))
+            for k in starts:
+                lost(int(k), int(a), int(b), float(dist[k, p]), clearance)
+    elif len(ids) >= 2:  # pairs at scale: the samples within one clearance, by pair and time
+        near = near_pair_samples(position_m, active, radius, 1.0)
+        clearance_m = radius[near.a] + radius[near.b]
+        inside = near.distance_m < clearance_m
+        a, b, k, d, c = (x[inside] for x in (near.a, near.b, near.k, near.distance_m, clearance_m))
+        run_start = np.r_[True, (a[1:] != a[:-1]) | (b[1:] != b[:-1]) | (k[1:] != k[:-1] + 1)]
+        for j in np.flatnonzero(run_start[: len(a)]):
+            lost(int(k[j]), int(a[j]), int(b[j]), float(d[j]), float(c[j]))
     norm = np.linalg.norm(position_m, axis=2)
     for i, agent_id in enumerate(ids):
         out = (norm[:, i] >= scenario.world.radius_m) & active[:, i]
