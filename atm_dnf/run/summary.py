@@ -32,7 +32,6 @@ from scipy.spatial.distance import pdist
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import FloatArray, wrap_angle
 
-
 ALL_PAIRS_MAX_AGENTS = 64
 """Up to this many aircraft, ``pairs.csv`` and the pair metrics cover every pair."""
 
@@ -138,7 +137,7 @@ def near_pair_samples(
     reach_clearances : float
         The stated distance, in clearances (:data:`PAIR_REACH_CLEARANCES`).
     """
-    t_count, n = position_m.shape[:2]
+    t_count = position_m.shape[0]
     query_m = reach_clearances * 2.0 * float(np.max(radius_m, initial=0.0)) * (1.0 + 1e-9)
     parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, FloatArray]] = []
     for k in range(t_count):
