@@ -153,9 +153,9 @@ def near_pair_samples(
     if not parts:
         empty = np.empty(0, dtype=np.intp)
         return NearPairSamples(empty, empty, empty, np.empty(0))
-    a, b, k, dist = (np.concatenate(c) for c in zip(*parts, strict=True))
-    order = np.lexsort((k, b, a))
-    return NearPairSamples(a[order], b[order], k[order], dist[order])
+    cat_a, cat_b, cat_k, cat_d = (np.concatenate(c) for c in zip(*parts, strict=True))
+    order = np.lexsort((cat_k, cat_b, cat_a))
+    return NearPairSamples(cat_a[order], cat_b[order], cat_k[order], cat_d[order])
 
 
 def min_separation(
