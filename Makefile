@@ -32,11 +32,16 @@ pytest: $(STAMP)
 
 test: lint typecheck pytest
 
-bench: $(STAMP)
+$(VENV)/.bench-installed: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[dev,bench]"
+	touch $(VENV)/.bench-installed
+
+bench: $(VENV)/.bench-installed
 	$(BIN)/python benchmarks/bench_planner.py
 	$(BIN)/python benchmarks/bench_jsbsim.py
 	$(BIN)/python benchmarks/bench_mavlink.py
 	$(BIN)/python benchmarks/bench_batch.py
+	$(BIN)/python benchmarks/bench_bluesky.py
 
 compare: $(STAMP)
 	$(BIN)/atm-dnf compare scenarios/seed_4agents_c172p.toml --out runs/seed_compare --open-loop
