@@ -36,7 +36,14 @@ EVERY_PAIR = 1e12
 EVERY_AGENT = 10**9
 """An ``all_pairs_max_agents`` that keeps every run on the all-pairs path."""
 
-SHIPPED = ("crossing_90deg", "headon_2agents", "relations_3agents", "ring_6agents", "seed_4agents")
+SHIPPED = (
+    "crossing_90deg",
+    "headon_2agents",
+    "relations_3agents",
+    "ring_6agents",
+    "seed_4agents",
+    "vertical_3agents",
+)
 
 
 def _csv(frame: pd.DataFrame) -> str:
@@ -65,6 +72,30 @@ def _pairs(result: RunResult, scale: bool, reach: float) -> pd.DataFrame:
     )
 
 
+def _pairs_reference(result: RunResult) -> pd.DataFrame:
+    """``pairs.csv`` as every pair's row, one at a time (the code before the near-pair path)."""
+    sc = result.scenario
+    ids = [a.id for a in sc.agents]
+    radius = [a.radius_m for a in sc.agents]
+    pairs, dist = pair_distances(result.position_m)
+    rows = []
+    for p, (a, b) in enumerate(pairs):
+        d = np.where(result.active[:, a] & result.active[:, b], dist[:, p], np.inf)
+        k = int(np.argmin(d))
+        clearance = float(radius[a] + radius[b])
+        rows.append(
+            {
+                "agent_a": ids[a],
+                "agent_b": ids[b],
+                "min_distance_m": float(d[k]),
+                "time_of_min_s": float(result.t_s[k]) if np.isfinite(d[k]) else float("nan"),
+                "clearance_m": clearance,
+                "violated": bool(d[k] < clearance),
+            }
+        )
+    return pd.DataFrame(rows, columns=list(_pairs(result, False, EVERY_PAIR).columns))
+
+
 @pytest.fixture(scope="module", params=SHIPPED)
 def shipped(request: pytest.FixtureRequest) -> RunResult:
     scenario = load_scenario(scenarios_dir() / f"{request.param}.toml")
@@ -73,6 +104,14 @@ def shipped(request: pytest.FixtureRequest) -> RunResult:
 
 def test_shipped_pairs_csv_is_byte_identical_on_the_near_pair_path(shipped: RunResult) -> None:
     assert _csv(_pairs(shipped, True, EVERY_PAIR)) == _csv(_pairs(shipped, False, EVERY_PAIR))
+
+
+def test_shipped_pairs_csv_is_byte_identical_to_the_row_by_row_reference(
+    shipped: RunResult,
+) -> None:
+    reference = _csv(_pairs_reference(shipped))
+    sc = shipped.scenario
+    assert _csv(summarise_pairs(sc, shipped.t_s, shipped.position_m, shipped.active)) == reference
 
 
 def test_shipped_min_separation_is_bit_identical_on_the_tree_path(shipped: RunResult) -> None:

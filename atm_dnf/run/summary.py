@@ -301,23 +301,19 @@ def summarise_pairs(
         near = near_pair_samples(position_m, active, radius, reach_clearances)
         order = np.lexsort((near.k, near.distance_m, near.b, near.a))
         a, b, k, d = near.a[order], near.b[order], near.k[order], near.distance_m[order]
-        first = np.flatnonzero(np.r_[True, (a[1:] != a[:-1]) | (b[1:] != b[:-1])])
+        first = np.flatnonzero(np.r_[True, (a[1:] != a[:-1]) | (b[1:] != b[:-1])][: len(a)])
         pairs, k_min, d_min = np.stack([a[first], b[first]], axis=1), k[first], d[first]
-    rows = []
-    for p, (a, b) in enumerate(pairs):
-        clearance = float(radius[a] + radius[b])
-        d_p = float(d_min[p])
-        rows.append(
-            {
-                "agent_a": ids[a],
-                "agent_b": ids[b],
-                "min_distance_m": d_p,
-                "time_of_min_s": float(t_s[k_min[p]]) if np.isfinite(d_p) else float("nan"),
-                "clearance_m": clearance,
-                "violated": bool(d_p < clearance),
-            }
-        )
-    return pd.DataFrame(rows, columns=columns)
+    agent = np.array(ids, dtype=object)
+    clearance_m = radius[pairs[:, 0]] + radius[pairs[:, 1]]
+    frame = {
+        "agent_a": agent[pairs[:, 0]],
+        "agent_b": agent[pairs[:, 1]],
+        "min_distance_m": d_min,
+        "time_of_min_s": np.where(np.isfinite(d_min), t_s[k_min], np.nan),
+        "clearance_m": clearance_m,
+        "violated": d_min < clearance_m,
+    }
+    return pd.DataFrame(frame, columns=columns)
 
 
 def separation_events(
