@@ -121,7 +121,7 @@ def plot_trajectories_3views(
     _equal_3d(ax3d, points)
     ax3d.set_xlabel("east y [m]", labelpad=6)
     ax3d.set_ylabel("north x [m]", labelpad=6)
-    ax3d.set_zlabel("altitude -z [m]", labelpad=10)
+    ax3d.set_zlabel("up -z [m] (from the origin)", labelpad=10)
     ax3d.tick_params(labelsize=8)
     ax3d.set_title("3D view")
     ax3d.view_init(elev=22, azim=-55)
@@ -129,7 +129,7 @@ def plot_trajectories_3views(
     ax_top.set_ylabel("north x [m]")
     ax_top.set_title("top view (north up)")
     ax_side.set_xlabel("north x [m]")
-    ax_side.set_ylabel("altitude -z [m]")
+    ax_side.set_ylabel("up -z [m] (from the origin)")
     ax_side.set_title("side view (looking west, north right)")
     for ax in (ax_top, ax_side):
         ax.set_aspect("equal", adjustable="datalim")
@@ -299,8 +299,10 @@ def plot_phi_and_v(
     return _save(fig, out_path, dpi)
 
 
-def plot_run_folder(run_dir: str | Path, *, dpi: int = DEFAULT_DPI) -> list[Path]:
-    """Make every figure of a run folder into ``run_dir/plots/``.
+def plot_run_folder(
+    run_dir: str | Path, *, out_dir: str | Path | None = None, dpi: int = DEFAULT_DPI
+) -> list[Path]:
+    """Make every figure of a run folder into ``out_dir`` (default ``run_dir/plots/``).
 
     Reads the folder through :func:`atm_dnf.run.reader.read_run_folder`:
     ``states.csv`` (required), ``pairs.csv`` (clearances), ``manifest.json``
@@ -315,7 +317,7 @@ def plot_run_folder(run_dir: str | Path, *, dpi: int = DEFAULT_DPI) -> list[Path
     run_dir = Path(run_dir)
     folder = read_run_folder(run_dir)
     states = folder.states
-    plots = run_dir / "plots"
+    plots = Path(out_dir) if out_dir is not None else run_dir / "plots"
     name = folder.name
     out = [
         plot_trajectories_3views(

@@ -1,7 +1,7 @@
 """Batch reports: ``batch_summary.csv``, ``batch_groups.csv`` and the batch figures.
 
 Pipeline position: ``DIR/runs/<id>/ (run folders + batch_run.json)
---analysis--> DIR/batch_summary.csv, DIR/batch_groups.csv, DIR/figures/``.
+--analysis--> DIR/batch_summary.csv, DIR/batch_groups.csv, DIR/plots/``.
 Reads files only.
 
 * ``batch_summary.csv``: one row per run of the plan (``batch_plan.json``)
@@ -224,5 +224,5 @@ def write_reports(out: Path, *, figures: bool = True) -> list[Path]:
     if figures and not df.empty:
         from analysis.batch_plots import plot_batch
 
-        written += plot_batch(df, out / "figures")
+        written += plot_batch(df, out / "plots")
     return written

@@ -16,11 +16,11 @@ column                                    meaning
 ``speed_tracking_rms_mps``                RMS of JSBSim airspeed minus the autopilot's speed
                                           reference (the command after the envelope's
                                           speed range and acceleration limit)
-``elevation_tracking_rms_deg``,           RMS of the flight-path angle / course minus the
-``azimuth_tracking_rms_deg``              autopilot's references (the commanded rates,
+``elevation_tracking_rms_rad``,           RMS of the flight-path angle / course minus the
+``azimuth_tracking_rms_rad``              autopilot's references (the commanded rates,
                                           clipped to the envelope, integrated)
-``elevation_rate_tracking_rms_degps``,    RMS of the achieved rates (forward differences of
-``azimuth_rate_tracking_rms_degps``       the logged angles) minus the commanded rates the
+``elevation_rate_tracking_rms_radps``,    RMS of the achieved rates (forward differences of
+``azimuth_rate_tracking_rms_radps``       the logged angles) minus the commanded rates the
                                           aircraft flew (after the envelope clip); with the
                                           planner closing the loop this is the fairer
                                           measure, since a reference turning at the rate
@@ -63,10 +63,10 @@ TRACKING_COLUMNS = [
     "max_deviation_m",
     "final_deviation_m",
     "speed_tracking_rms_mps",
-    "elevation_tracking_rms_deg",
-    "azimuth_tracking_rms_deg",
-    "elevation_rate_tracking_rms_degps",
-    "azimuth_rate_tracking_rms_degps",
+    "elevation_tracking_rms_rad",
+    "azimuth_tracking_rms_rad",
+    "elevation_rate_tracking_rms_radps",
+    "azimuth_rate_tracking_rms_radps",
     "speed_command_rms_mps",
     "saturated_fraction_kinematic",
     "saturated_fraction_jsbsim",
@@ -82,8 +82,8 @@ OPEN_LOOP_COLUMNS = [
     "open_loop_max_drift_m",
     "open_loop_final_drift_m",
     "open_loop_speed_tracking_rms_mps",
-    "open_loop_elevation_tracking_rms_deg",
-    "open_loop_azimuth_tracking_rms_deg",
+    "open_loop_elevation_tracking_rms_rad",
+    "open_loop_azimuth_tracking_rms_rad",
 ]
 
 
@@ -112,9 +112,9 @@ def autopilot_tracking(states: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     DataFrame
-        ``agent, speed_tracking_rms_mps, elevation_tracking_rms_deg,
-        azimuth_tracking_rms_deg, elevation_rate_tracking_rms_degps,
-        azimuth_rate_tracking_rms_degps, speed_command_rms_mps``.
+        ``agent, speed_tracking_rms_mps, elevation_tracking_rms_rad,
+        azimuth_tracking_rms_rad, elevation_rate_tracking_rms_radps,
+        azimuth_rate_tracking_rms_radps, speed_command_rms_mps``.
     """
     rows = []
     has_ref = {"ref_speed_mps", "ref_elevation_rad", "ref_azimuth_rad"} <= set(states.columns)
@@ -135,11 +135,11 @@ def autopilot_tracking(states: pd.DataFrame) -> pd.DataFrame:
         for name, angle, col in (("elevation", el, rate_cols[0]), ("azimuth", az, rate_cols[1])):
             cmd = g[col].to_numpy(dtype=float)[:-1]
             achieved = np.diff(angle) / np.where(dt > 0, dt, np.nan)
-            rate_err[name] = float(np.degrees(_rms(achieved - cmd)))
+            rate_err[name] = _rms(achieved - cmd)
         row = {
             "agent": agent,
-            "elevation_rate_tracking_rms_degps": rate_err["elevation"],
-            "azimuth_rate_tracking_rms_degps": rate_err["azimuth"],
+            "elevation_rate_tracking_rms_radps": rate_err["elevation"],
+            "azimuth_rate_tracking_rms_radps": rate_err["azimuth"],
             "speed_command_rms_mps": _rms(speed - g["u_mps"].to_numpy(dtype=float)),
         }
         if has_ref:
@@ -150,13 +150,13 @@ def autopilot_tracking(states: pd.DataFrame) -> pd.DataFrame:
             d_az = _wrap(
                 g["azimuth_rad"].to_numpy(dtype=float) - g["ref_azimuth_rad"].to_numpy(dtype=float)
             )
-            row["elevation_tracking_rms_deg"] = float(np.degrees(_rms(d_el)))
-            row["azimuth_tracking_rms_deg"] = float(np.degrees(_rms(d_az)))
+            row["elevation_tracking_rms_rad"] = _rms(d_el)
+            row["azimuth_tracking_rms_rad"] = _rms(d_az)
         else:
             row.update(
                 speed_tracking_rms_mps=np.nan,
-                elevation_tracking_rms_deg=np.nan,
-                azimuth_tracking_rms_deg=np.nan,
+                elevation_tracking_rms_rad=np.nan,
+                azimuth_tracking_rms_rad=np.nan,
             )
         rows.append(row)
     return pd.DataFrame(
@@ -164,10 +164,10 @@ def autopilot_tracking(states: pd.DataFrame) -> pd.DataFrame:
         columns=[
             "agent",
             "speed_tracking_rms_mps",
-            "elevation_tracking_rms_deg",
-            "azimuth_tracking_rms_deg",
-            "elevation_rate_tracking_rms_degps",
-            "azimuth_rate_tracking_rms_degps",
+            "elevation_tracking_rms_rad",
+            "azimuth_tracking_rms_rad",
+            "elevation_rate_tracking_rms_radps",
+            "azimuth_rate_tracking_rms_radps",
             "speed_command_rms_mps",
         ],
     )
@@ -236,8 +236,8 @@ def tracking_table(
         ol = autopilot_tracking(open_loop.states).rename(
             columns={
                 "speed_tracking_rms_mps": "open_loop_speed_tracking_rms_mps",
-                "elevation_tracking_rms_deg": "open_loop_elevation_tracking_rms_deg",
-                "azimuth_tracking_rms_deg": "open_loop_azimuth_tracking_rms_deg",
+                "elevation_tracking_rms_rad": "open_loop_elevation_tracking_rms_rad",
+                "azimuth_tracking_rms_rad": "open_loop_azimuth_tracking_rms_rad",
             }
         )
         ol = ol[["agent", *(c for c in ol.columns if c.startswith("open_loop_"))]]
@@ -275,9 +275,14 @@ def plot_trajectory_overlay(
     goals: Mapping[str, tuple[float, float, float]],
     path: Path,
     *,
+    origin_alt_m: float | None = None,
     dpi: int = 100,
 ) -> Path:
-    """Top view and altitude-over-time of every agent in every run, overlaid."""
+    """Top view and altitude-over-time of every agent in every run, overlaid.
+
+    The altitude axis is ``-z``, height above the NED origin [m]; ``origin_alt_m`` (the
+    scenario's ``world.origin_alt_m``, MSL) is named on the axis when given.
+    """
     fig = Figure(figsize=(14.0, 6.0), layout="constrained")
     ax_top, ax_alt = fig.subplots(1, 2, width_ratios=(1.0, 1.2))
     first = next(iter(runs.values()))
@@ -298,8 +303,9 @@ def plot_trajectory_overlay(
     ax_top.set_ylabel("north x [m]")
     ax_top.set_title("top view (north up)")
     ax_alt.set_xlabel("t [s]")
-    ax_alt.set_ylabel("altitude -z [m]")
-    ax_alt.set_title("altitude")
+    origin = f", origin at {origin_alt_m:g} m MSL" if origin_alt_m is not None else ""
+    ax_alt.set_ylabel(f"height above the origin -z [m]{origin}")
+    ax_alt.set_title("altitude relative to the NED origin")
     for ax in (ax_top, ax_alt):
         ax.grid(True, alpha=0.3)
     handles = [Line2D([], [], color=colours[a], lw=2, label=a) for a in agents]
@@ -331,8 +337,18 @@ def plot_deviation(series: Mapping[str, pd.DataFrame], path: Path, *, dpi: int =
     return _save(fig, path, dpi)
 
 
-def write_comparison(out_dir: str | Path, *, plots: bool = True, dpi: int = 100) -> Path:
+def write_comparison(
+    out_dir: str | Path,
+    *,
+    plots: bool = True,
+    dpi: int = 100,
+    plots_dir: str | Path | None = None,
+    table: bool = True,
+) -> Path:
     """Read ``out_dir/{kinematic,jsbsim[,jsbsim_open_loop]}``; write ``tracking.csv`` and figures.
+
+    Figures go to ``plots_dir`` (default ``out_dir/plots``); ``table=False`` draws the
+    figures only (``atm-dnf plot``).
 
     Returns
     -------
@@ -343,17 +359,24 @@ def write_comparison(out_dir: str | Path, *, plots: bool = True, dpi: int = 100)
     kin = read_run_folder(out / KINEMATIC)
     jsb = read_run_folder(out / JSBSIM)
     ol = read_run_folder(out / OPEN_LOOP) if is_complete(out / OPEN_LOOP) else None
-    table = tracking_table(kin, jsb, ol)
     path = out / "tracking.csv"
-    table.to_csv(path, index=False)
+    if table:
+        tracking_table(kin, jsb, ol).to_csv(path, index=False)
+    figures = Path(plots_dir) if plots_dir is not None else out / "plots"
     if plots:
         runs = {KINEMATIC: kin.states, JSBSIM: jsb.states}
         series = {JSBSIM: deviation_series(kin.states, jsb.states)}
         if ol is not None:
             runs[OPEN_LOOP] = ol.states
             series[OPEN_LOOP] = deviation_series(kin.states, ol.states)
+        world = kin.scenario_table().get("world", {})
+        origin = world.get("origin_alt_m") if isinstance(world, Mapping) else None
         plot_trajectory_overlay(
-            runs, kin.goals_m(), out / "plots" / "compare_trajectories.png", dpi=dpi
+            runs,
+            kin.goals_m(),
+            figures / "compare_trajectories.png",
+            origin_alt_m=float(origin) if isinstance(origin, int | float) else None,
+            dpi=dpi,
         )
-        plot_deviation(series, out / "plots" / "compare_deviation.png", dpi=dpi)
+        plot_deviation(series, figures / "compare_deviation.png", dpi=dpi)
     return path

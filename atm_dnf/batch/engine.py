@@ -5,21 +5,34 @@ Both go through one code path: a ``concurrent.futures.Executor`` (a
 ``distributed.Client``), ``submit`` per run, ``as_completed`` to collect.
 Runs already published in ``DIR/runs`` are skipped without being submitted,
 so an interrupted batch run again finishes only the rest; leftover
-``DIR/.tmp-*`` folders of a killed batch are removed first.
+``DIR/.tmp-*`` staging folders of a killed batch (each holds atm-dnf's marker)
+are removed first, and nothing else is: a folder in ``DIR/runs`` that this
+engine did not publish is never removed (a planned run id taken by such a folder
+is refused, exit 2). Whether ``DIR`` may be used at all (same study, by content
+hash) is :mod:`atm_dnf.outputs`' decision, taken by the caller.
+
+A Dask scheduler is reached within :data:`SCHEDULER_TIMEOUT_S` or refused with
+one line (exit 2) before anything is written. Local workers ignore SIGINT: a
+Ctrl-C reaches the parent only, which stops the workers; running the same
+command again resumes.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import hashlib
 import json
 import multiprocessing
 import os
 import shutil
+import signal
+import socket
 from collections.abc import Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlparse
 
 from atm_dnf.batch.job import (
     RUNS,
@@ -32,8 +45,23 @@ from atm_dnf.batch.job import (
 )
 from atm_dnf.batch.progress import ProgressBar
 from atm_dnf.batch.study import RunSpec, Study
+from atm_dnf.errors import InputError
+from atm_dnf.outputs import read_marker
 
 PLAN = "batch_plan.json"
+SCHEDULER_TIMEOUT_S = 10.0
+"""Longest wait for a Dask scheduler to answer [s]."""
+
+
+def study_hash(study: Study) -> str:
+    """Content hash of a study: SHA-256 of its name, grid keys and resolved run ids in order
+    (each run id hashes its resolved scenario), so a changed scenario is another study."""
+    content = {
+        "study": study.name,
+        "grid_keys": list(study.grid_keys),
+        "runs": [r.run_id for r in study.runs],
+    }
+    return hashlib.sha256(json.dumps(content).encode("utf-8")).hexdigest()
 
 
 def finished_ids(out: Path) -> set[str]:
@@ -45,15 +73,70 @@ def finished_ids(out: Path) -> set[str]:
 
 
 def clean_stale(out: Path) -> int:
-    """Remove ``out/.tmp-*`` folders left by a killed batch, and run folders without a
-    readable record (never published by this runner); return how many."""
-    stale = list(out.glob(TMP_PREFIX + "*"))
-    runs = out / RUNS
-    if runs.is_dir():
-        stale += [p for p in runs.iterdir() if p.is_dir() and read_record(p) is None]
+    """Remove the ``out/.tmp-*`` staging folders a killed batch left (those holding atm-dnf's
+    marker, written when the staging folder was made); return how many. Nothing else is
+    removed: a folder in ``out/runs`` without a record was not published by this engine."""
+    stale = [p for p in out.glob(TMP_PREFIX + "*") if p.is_dir() and read_marker(p) is not None]
     for p in stale:
         shutil.rmtree(p, ignore_errors=True)
     return len(stale)
+
+
+def foreign_run_folders(study: Study, out: Path) -> list[Path]:
+    """Folders ``out/runs/<id>`` of planned runs that this engine did not publish."""
+    return [
+        final_dir(out, r.run_id)
+        for r in study.runs
+        if final_dir(out, r.run_id).exists() and read_record(final_dir(out, r.run_id)) is None
+    ]
+
+
+def pending_runs(study: Study, out: Path, retry_failed: bool = False) -> list[RunSpec]:
+    """The runs of ``study`` still to run in ``out`` (read only: nothing is changed)."""
+    done = finished_ids(out)
+    todo = []
+    for spec in study.runs:
+        if spec.run_id in done:
+            record = read_record(final_dir(out, spec.run_id))
+            if not (retry_failed and record is not None and record.get("status") != "ok"):
+                continue
+        todo.append(spec)
+    return todo
+
+
+def check_scheduler(address: str, timeout_s: float = SCHEDULER_TIMEOUT_S) -> None:
+    """One-line InputError unless something accepts TCP connections at ``address``
+    (``tcp://HOST:PORT``) within ``timeout_s`` [s]."""
+    parsed = urlparse(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = parsed.hostname, parsed.port
+    except ValueError:
+        host, port = None, None
+    if parsed.scheme not in ("tcp", "tls") or not host or port is None:
+        raise InputError([f"--scheduler: expected tcp://HOST:PORT, got {address!r}"])
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except OSError as err:
+        reason = os.strerror(err.errno) if err.errno else "no answer"
+        raise InputError(
+            [
+                f"--scheduler {address}: expected a Dask scheduler, got no connection within "
+                f"{timeout_s:g} s ({reason}); nothing was written"
+            ]
+        ) from None
+
+
+def _ignore_sigint() -> None:
+    """Worker initialiser: Ctrl-C is the parent's to handle."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes (after a Ctrl-C: do not wait for their runs)."""
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        process.terminate()
 
 
 def write_plan(study: Study, out: Path) -> None:
@@ -71,19 +154,37 @@ def write_plan(study: Study, out: Path) -> None:
 
 @contextmanager
 def make_executor(jobs: int, scheduler: str | None) -> Iterator[cf.Executor]:
-    """A local spawn-based process pool, or a Dask cluster's executor."""
+    """A local spawn-based process pool, or a Dask cluster's executor.
+
+    Raises
+    ------
+    InputError
+        The scheduler cannot be reached within :data:`SCHEDULER_TIMEOUT_S`.
+    """
     if scheduler is None:
         context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        with cf.ProcessPoolExecutor(
+            max_workers=jobs, mp_context=context, initializer=_ignore_sigint
+        ) as pool:
             try:
                 yield pool
             except BaseException:
                 pool.shutdown(wait=False, cancel_futures=True)
+                _stop_workers(pool)
                 raise
         return
+    check_scheduler(scheduler)
     from distributed import Client
 
-    client = Client(scheduler, timeout="20s")
+    try:
+        client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")
+    except (OSError, TimeoutError) as err:
+        raise InputError(
+            [
+                f"--scheduler {scheduler}: expected a Dask scheduler, got no answer within "
+                f"{SCHEDULER_TIMEOUT_S:g} s ({type(err).__name__}); nothing was written"
+            ]
+        ) from None
     try:
         executor = client.get_executor(pure=False)
         try:
@@ -92,6 +193,15 @@ def make_executor(jobs: int, scheduler: str | None) -> Iterator[cf.Executor]:
             executor.shutdown(wait=False)
     finally:
         client.close()
+
+
+@contextmanager
+def _executor(given: cf.Executor | None, jobs: int, scheduler: str | None) -> Iterator[cf.Executor]:
+    if given is not None:
+        yield given
+        return
+    with make_executor(max(1, jobs), scheduler) as made:
+        yield made
 
 
 def run_batch(
@@ -103,6 +213,7 @@ def run_batch(
     post: PostProcess | None = None,
     progress: ProgressBar | None = None,
     retry_failed: bool = False,
+    executor: cf.Executor | None = None,
 ) -> list[dict[str, Any]]:
     """Run every run of ``study`` not yet published in ``out``; return all records.
 
@@ -120,6 +231,14 @@ def run_batch(
     progress : ProgressBar, optional
     retry_failed : bool
         Run again the runs recorded as failed.
+    executor : Executor, optional
+        One already made by :func:`make_executor` (the CLI connects before writing);
+        default: made here from ``jobs`` and ``scheduler`` when there is work.
+
+    Raises
+    ------
+    InputError
+        A planned run's folder in ``out/runs`` was not published by this engine.
 
     Returns
     -------
@@ -127,23 +246,27 @@ def run_batch(
         The record of every run of the study, in the study's order.
     """
     out = out.resolve()  # workers of a cluster do not share our working directory
+    foreign = foreign_run_folders(study, out)
+    if foreign:
+        raise InputError(
+            [
+                f"{foreign[0]}: expected a run folder published by this batch (batch_run.json), "
+                "got a folder atm-dnf did not make; move it away, nothing was changed"
+            ]
+        )
     out.mkdir(parents=True, exist_ok=True)
     clean_stale(out)
     write_plan(study, out)
-    done = finished_ids(out)
-    if retry_failed:
-        for ident in sorted(done):
-            record = read_record(final_dir(out, ident))
-            if record is not None and record.get("status") != "ok":
-                shutil.rmtree(final_dir(out, ident), ignore_errors=True)
-                done.discard(ident)
-    todo: Sequence[RunSpec] = [r for r in study.runs if r.run_id not in done]
+    todo: Sequence[RunSpec] = pending_runs(study, out, retry_failed)
+    for spec in todo:  # a failed run to retry: its own published folder goes
+        if read_record(final_dir(out, spec.run_id)) is not None:
+            shutil.rmtree(final_dir(out, spec.run_id), ignore_errors=True)
     for _ in range(len(study.runs) - len(todo)):
         if progress is not None:
             progress.update("ok", skipped=True)
     if todo:
-        with make_executor(max(1, jobs), scheduler) as executor:
-            futures = {executor.submit(run_one, spec, out, post): spec for spec in todo}
+        with _executor(executor, jobs, scheduler) as pool:
+            futures = {pool.submit(run_one, spec, out, post): spec for spec in todo}
             for future in cf.as_completed(futures):
                 try:
                     record = future.result()  # run_one records failures of the run itself

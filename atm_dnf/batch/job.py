@@ -1,6 +1,8 @@
 """One batch run inside a worker process: simulate, measure, publish atomically.
 
-The run folder is written to ``DIR/.tmp-<id>-<nonce>`` and published with one
+The run folder is written to ``DIR/.tmp-<id>-<nonce>`` (made first with
+atm-dnf's marker, :data:`atm_dnf.outputs.MARKER`, so that a batch resumed after
+a kill removes only staging folders it made) and published with one
 ``os.replace`` to ``DIR/runs/<id>``, so ``DIR/runs`` only ever holds complete
 folders. ``DIR/runs/<id>/batch_run.json`` is the run's record: its labels,
 geometry, status, reason, wall time and metrics. A run that is already
@@ -22,10 +24,14 @@ from pathlib import Path
 from typing import Any
 
 from atm_dnf.batch.study import RunSpec
+from atm_dnf.outputs import Owner, write_marker
 
 RECORD = "batch_run.json"
 RUNS = "runs"
 TMP_PREFIX = ".tmp-"
+
+STAGING_OWNER = "batch-run"
+"""The marker's command in a run's staging folder."""
 
 PostProcess = Callable[[Path], dict[str, float]]
 """Metrics of a written run folder (computed in the worker, stored in the record)."""
@@ -57,6 +63,14 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def make_staging(out: Path, ident: str) -> Path:
+    """``out/.tmp-<id>-<nonce>``, created with atm-dnf's marker."""
+    tmp = out / f"{TMP_PREFIX}{ident}-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir(parents=True)
+    write_marker(tmp, Owner(STAGING_OWNER, argv=()))
+    return tmp
+
+
 def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[str, Any]:
     """Run ``spec`` unless already published; return its record.
 
@@ -75,7 +89,7 @@ def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[s
     if existing is not None:
         existing["skipped"] = True
         return existing
-    tmp = out / f"{TMP_PREFIX}{spec.run_id}-{uuid.uuid4().hex[:8]}"
+    tmp = make_staging(out, spec.run_id)
     started = time.perf_counter()
     status, reason = "failed", ""
     try:
@@ -83,7 +97,6 @@ def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[s
         status, reason = outcome.status, outcome.reason
     except Exception as err:  # any crash of one run is recorded, the batch goes on
         reason = f"{type(err).__name__}: {err}".replace("\n", " ")
-        tmp.mkdir(parents=True, exist_ok=True)
         (tmp / "traceback.txt").write_text(traceback.format_exc(), encoding="utf-8")
     metrics: dict[str, float] = {}
     if post is not None and (tmp / "manifest.json").is_file():
@@ -107,8 +120,7 @@ def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[s
 
 def record_failure(spec: RunSpec, out: Path, reason: str) -> dict[str, Any]:
     """Publish a failed record for a run whose worker could not report (e.g. it died)."""
-    tmp = out / f"{TMP_PREFIX}{spec.run_id}-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir(parents=True, exist_ok=True)
+    tmp = make_staging(out, spec.run_id)
     record = {
         "run_id": spec.run_id,
         "labels": dict(spec.labels),

@@ -23,3 +23,22 @@ def non_negative_int(text: str) -> int:
 def positive_int(text: str) -> int:
     """An integer >= 1 (job counts)."""
     return _int_at_least(text, 1, "a positive integer")
+
+
+def add_overwrite_flag(parser: argparse.ArgumentParser) -> None:
+    """``--overwrite``: replace a non-empty ``--out`` folder that atm-dnf would refuse."""
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the --out folder even if atm-dnf did not make it, or it holds another "
+        "command's or study's output (the new folder is written beside it and swapped in)",
+    )
+
+
+def add_no_plots_flag(parser: argparse.ArgumentParser) -> None:
+    """``--no-plots``: skip the figures (``atm-dnf plot FOLDER`` draws them later)."""
+    parser.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="skip the figures (plots/); `atm-dnf plot FOLDER` draws them later",
+    )

@@ -4,6 +4,9 @@ Writes ``count`` ordinary scenario files (``DIR/<name>.toml``, each opening
 with a comment on its intent and geometry) and ``DIR/encounters.csv`` (one
 row per file: kind, seed, index and the geometry actually drawn). Every file
 is read back through the scenario loader before the command reports success.
+The folder is written beside ``DIR`` and swapped in (:mod:`atm_dnf.outputs`):
+a non-empty ``DIR`` that atm-dnf did not make is refused (exit 2) unless
+``--overwrite``; a folder of an earlier ``generate`` is replaced whole.
 """
 
 from __future__ import annotations
@@ -14,8 +17,17 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+from atm_dnf.cli.arguments import add_overwrite_flag
 from atm_dnf.generators import GENERATORS, CommonParams, Encounter, generate
 from atm_dnf.generators.params import parse_words
+from atm_dnf.outputs import Owner, writing
+
+SIGN_AT_RANDOM = {
+    ("random_pairwise", "relative_bearing_deg"),
+    ("random_pairwise", "miss_horizontal_m"),
+}
+"""Parameters drawn as a magnitude in [lo, hi] and then given a random sign (the side:
+left or right), so the files hold values in [-hi, -lo] and [lo, hi]."""
 
 
 def _params_help() -> str:
@@ -24,12 +36,18 @@ def _params_help() -> str:
     lines.append("  " + ", ".join(_field_text(f) for f in dataclasses.fields(CommonParams)))
     for name, spec in GENERATORS.items():
         lines.append(f"{name}: {spec.description}")
-        lines.append("  " + ", ".join(_field_text(f) for f in dataclasses.fields(spec.params_type)))
+        lines.append(
+            "  " + ", ".join(_field_text(f, name) for f in dataclasses.fields(spec.params_type))
+        )
     lines.append("none = relative to the world scale (see docs/encounter-studies.md).")
+    lines.append(
+        "+-[lo, hi] = the magnitude is drawn in [lo, hi] and a random sign (left or right side) "
+        "is applied, so encounters.csv holds values in [-hi, -lo] or [lo, hi]."
+    )
     return "\n".join(lines)
 
 
-def _field_text(f: dataclasses.Field[Any]) -> str:
+def _field_text(f: dataclasses.Field[Any], kind: str = "") -> str:
     default = f.default
     if default is None:
         shown = "none"
@@ -39,6 +57,8 @@ def _field_text(f: dataclasses.Field[Any]) -> str:
         shown = "[" + ", ".join(repr(v) for v in default) + "]"
     else:
         shown = repr(default)
+    if (kind, f.name) in SIGN_AT_RANDOM:
+        shown = "+-" + shown
     return f"{f.name}={shown}"
 
 
@@ -77,6 +97,7 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument("--count", type=int, default=1, metavar="N", help="number of encounters")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed")
     parser.add_argument("params", nargs="*", metavar="KEY=VALUE", help="generator parameters")
+    add_overwrite_flag(parser)
     parser.set_defaults(execute=execute)
     intermixed(parser)
 
@@ -95,10 +116,9 @@ def header(encounter: Encounter) -> str:
 
 
 def write_encounters(encounters: list[Encounter], out: Path) -> list[Path]:
-    """Write each encounter as ``out/<name>.toml`` plus ``out/encounters.csv``."""
+    """Write each encounter as ``out/<name>.toml`` plus ``out/encounters.csv`` (``out`` exists)."""
     from atm_dnf.scenario.loader import load_scenario, save_scenario
 
-    out.mkdir(parents=True, exist_ok=True)
     paths = []
     keys: list[str] = []
     for enc in encounters:
@@ -121,6 +141,7 @@ def execute(args: argparse.Namespace) -> int:
     """Generate, write, read back; 0 on success (InputError -> exit 2)."""
     values = parse_words(list(args.params), "atm-dnf generate")
     encounters = generate(args.kind, args.count, args.seed, values)
-    paths = write_encounters(encounters, args.out)
+    with writing(args.out, Owner("generate"), overwrite=args.overwrite) as work:
+        paths = write_encounters(encounters, work)
     print(f"wrote {len(paths)} {args.kind} scenario(s) to {args.out}")
     return 0

@@ -2,8 +2,11 @@
 
 Each subcommand module in :data:`COMMAND_MODULES` provides
 ``add_parser(subparsers)`` and ``execute(args) -> int``. Exit codes: 0 ok,
-2 invalid input (one line per problem on stderr, no traceback), 3 a run
-failed while simulating (the run folder says why).
+2 invalid input (one line per problem on stderr, no traceback; includes a
+refused ``--out`` folder and an unreachable ``--scheduler``), 3 a run failed
+while simulating (the run folder says why), 4 the output could not be written
+(disk full, I/O error: nothing half-published), 130 interrupted (Ctrl-C: one
+line; a batch folder resumes).
 """
 
 from __future__ import annotations
@@ -13,11 +16,15 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from atm_dnf import __version__
 from atm_dnf.errors import InputError
+from atm_dnf.outputs import OutputWriteError
 
 EXIT_OK = 0
 EXIT_INPUT = 2
 EXIT_RUN_FAILED = 3
+EXIT_WRITE_FAILED = 4
+EXIT_INTERRUPTED = 130
 
 COMMAND_MODULES = (
     "atm_dnf.cli.validate",
@@ -25,6 +32,7 @@ COMMAND_MODULES = (
     "atm_dnf.cli.generate",
     "atm_dnf.cli.batch",
     "atm_dnf.cli.compare",
+    "atm_dnf.cli.plot",
 )
 
 
@@ -42,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="atm-dnf",
         description="Decentralised conflict resolution with Dipolar Navigation Functions.",
     )
+    parser.add_argument("--version", action="version", version=f"atm-dnf {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMAND_MODULES:
@@ -59,9 +68,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         for line in err.problems:
             sys.stderr.write(line + "\n")
         return EXIT_INPUT
+    except OutputWriteError as err:
+        sys.stderr.write(f"atm-dnf: {err.line}\n")
+        return EXIT_WRITE_FAILED
     except KeyboardInterrupt:
-        sys.stderr.write("atm-dnf: interrupted\n")
-        return 130
+        note = getattr(args, "interrupt_note", "")
+        sys.stderr.write(f"atm-dnf: interrupted{'; ' + note if note else ''}\n")
+        return EXIT_INTERRUPTED
     return code
 
 

@@ -1,21 +1,25 @@
-"""``atm-dnf run SCENARIO [--model kinematic|jsbsim] [--out DIR] [--seed N]``.
+"""``atm-dnf run SCENARIO [--model kinematic|jsbsim] [--out DIR] [--seed N] [--overwrite]``.
 
 Validates the scenario with the overrides applied (so ``--model jsbsim`` on
 a scenario without aircraft profiles is refused with exit 2 before anything
 runs), simulates it, writes the run folder and its figures, and prints where
-they are. Exit 0 when the run completed, 3 when it failed while simulating
-(the run folder says why).
+they are. The folder is written beside ``DIR`` and swapped in
+(:mod:`atm_dnf.outputs`): a non-empty ``DIR`` that atm-dnf did not make is
+refused (exit 2) unless ``--overwrite``. Exit 0 when the run completed, 3 when
+it failed while simulating (the run folder says why), 4 when the folder could
+not be written (nothing published).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
 
-from atm_dnf.cli.arguments import non_negative_int
-from atm_dnf.errors import InputError
+from atm_dnf.cli.arguments import add_no_plots_flag, add_overwrite_flag, non_negative_int
+from atm_dnf.progress import add_progress_flags
 from atm_dnf.scenario.loader import parse_scenario, read_toml
 from atm_dnf.scenario.model import Scenario
 
@@ -37,7 +41,9 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--seed", type=non_negative_int, metavar="N", help="override simulation.seed"
     )
-    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    add_no_plots_flag(parser)
+    add_overwrite_flag(parser)
+    add_progress_flags(parser)
     parser.set_defaults(execute=execute)
 
 
@@ -67,13 +73,20 @@ def default_out_dir(scenario: Scenario, model_overridden: bool) -> Path:
 
 def execute(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns the exit code."""
+    from atm_dnf.outputs import Owner, writing
+    from atm_dnf.progress import SimulatedTime, progress_wanted
     from atm_dnf.run.execute import execute_run
 
     scenario = load_with_overrides(args.scenario, model=args.model, seed=args.seed)
     out = args.out if args.out is not None else default_out_dir(scenario, args.model is not None)
-    if out.exists() and not out.is_dir():
-        raise InputError([f"{out}: --out: expected a folder, got an existing file"])
-    outcome = execute_run(scenario, out, plots=not args.no_plots)
+    args.interrupt_note = f"nothing was published, {out} is unchanged"
+    duration_s = scenario.simulation.duration_s
+    with (
+        writing(out, Owner("run"), overwrite=args.overwrite) as work,
+        SimulatedTime(duration_s, scenario.name, progress_wanted(args)) as bar,
+    ):
+        outcome = execute_run(scenario, work, plots=not args.no_plots, on_log=bar)
+    outcome = dataclasses.replace(outcome, out_dir=out)
     print(f"run folder: {outcome.out_dir}")
     if not args.no_plots:
         print(f"figures:    {outcome.out_dir / 'plots'}")

@@ -18,6 +18,7 @@ kinematic run uses it too).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from atm_dnf.dynamics.kinematic import KinematicModel
 from atm_dnf.planners.observation import Observation, PlanOutput
+from atm_dnf.progress import SimulatedTime
 from atm_dnf.run.factory import make_envelope
 from atm_dnf.run.folder import write_run_folder
 from atm_dnf.run.simulation import RunResult, Simulation
@@ -132,14 +134,19 @@ def comparison_scenarios(scenario: Scenario) -> tuple[Scenario, Scenario]:
     return kin, jsb
 
 
-def run_kinematic_recorded(scenario: Scenario) -> tuple[RunResult, RecordingKinematicModel]:
+def run_kinematic_recorded(
+    scenario: Scenario, on_log: Callable[[float], None] | None = None
+) -> tuple[RunResult, RecordingKinematicModel]:
     """Run the kinematic scenario while recording its command history."""
     model = RecordingKinematicModel(scenario.n_agents, make_envelope(scenario))
-    return Simulation(scenario, flight_model=model).run(), model
+    return Simulation(scenario, flight_model=model, on_log=on_log).run(), model
 
 
 def run_open_loop(
-    jsbsim_scenario: Scenario, record: list[tuple[int, np.ndarray, np.ndarray]], duration_s: float
+    jsbsim_scenario: Scenario,
+    record: list[tuple[int, np.ndarray, np.ndarray]],
+    duration_s: float,
+    on_log: Callable[[float], None] | None = None,
 ) -> RunResult:
     """JSBSim flying a recorded command history (no planner, no capture)."""
     sim_settings = dataclasses.replace(
@@ -153,13 +160,18 @@ def run_open_loop(
         simulation=sim_settings,
     )
     planner_every = sim_settings.physics_hz // sim_settings.planner_hz
-    sim = Simulation(scenario, planner=ReplayPlanner(record, planner_every))
+    sim = Simulation(scenario, planner=ReplayPlanner(record, planner_every), on_log=on_log)
     sim.capture = None  # replay exactly: no capture overrides the recorded commands
     return sim.run()
 
 
 def run_comparison(
-    scenario: Scenario, out_dir: str | Path, *, open_loop: bool = False, plots: bool = True
+    scenario: Scenario,
+    out_dir: str | Path,
+    *,
+    open_loop: bool = False,
+    plots: bool = True,
+    show_progress: bool = False,
 ) -> ComparisonOutcome:
     """Run both models (and the open-loop replay), write the folders and ``tracking.csv``.
 
@@ -173,18 +185,27 @@ def run_comparison(
         Also replay the kinematic commands into JSBSim.
     plots : bool
         Draw each run's figures and the comparison figures.
+    show_progress : bool
+        One progress bar per run on stderr (:class:`atm_dnf.progress.SimulatedTime`).
+
+    The folders are written into ``out_dir`` as it is: ownership and atomic
+    publication are the caller's (:func:`atm_dnf.outputs.writing`).
     """
     out = Path(out_dir)
     kin_sc, jsb_sc = comparison_scenarios(scenario)
     results: dict[str, RunResult] = {}
-    kin_result, recorder = run_kinematic_recorded(kin_sc)
+    duration_s = scenario.simulation.duration_s
+    with SimulatedTime(duration_s, KINEMATIC_DIR, show_progress) as bar:
+        kin_result, recorder = run_kinematic_recorded(kin_sc, bar)
     results[KINEMATIC_DIR] = kin_result
-    results[JSBSIM_DIR] = Simulation(jsb_sc).run()
+    with SimulatedTime(duration_s, JSBSIM_DIR, show_progress) as bar:
+        results[JSBSIM_DIR] = Simulation(jsb_sc, on_log=bar).run()
     if open_loop:
         duration = (
             float(kin_result.t_s[-1]) if len(kin_result.t_s) else jsb_sc.simulation.duration_s
         )
-        results[OPEN_LOOP_DIR] = run_open_loop(jsb_sc, recorder.record, duration)
+        with SimulatedTime(duration, OPEN_LOOP_DIR, show_progress) as bar:
+            results[OPEN_LOOP_DIR] = run_open_loop(jsb_sc, recorder.record, duration, bar)
     for name, result in results.items():
         folder = write_run_folder(result, out / name)
         if plots:

@@ -7,11 +7,12 @@ written with what was logged and the reason.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from atm_dnf.run.folder import write_run_folder
-from atm_dnf.run.simulation import Simulation
+from atm_dnf.run.simulation import RunResult, Simulation
 from atm_dnf.scenario.model import Scenario
 
 EXIT_OK = 0
@@ -42,7 +43,28 @@ class RunOutcome:
     wall_time_s: float = 0.0
 
 
-def execute_run(scenario: Scenario, out_dir: str | Path, *, plots: bool = True) -> RunOutcome:
+def simulate(scenario: Scenario, on_log: Callable[[float], None] | None = None) -> RunResult:
+    """Fly ``scenario`` in this process, or one process per aircraft for MAVLink over UDP.
+
+    ``on_log(t_s)`` is called as simulated time advances (progress bars).
+    """
+    surv = scenario.surveillance
+    if surv.kind == "mavlink" and surv.transport == "udp":  # one OS process per aircraft
+        from atm_dnf.transport.coordinator import run_udp
+
+        hz = scenario.simulation.physics_hz
+        sync = None if on_log is None else (lambda tick, _pids: on_log(tick / hz))
+        return run_udp(scenario, on_sync=sync)
+    return Simulation(scenario, on_log=on_log).run()
+
+
+def execute_run(
+    scenario: Scenario,
+    out_dir: str | Path,
+    *,
+    plots: bool = True,
+    on_log: Callable[[float], None] | None = None,
+) -> RunOutcome:
     """Simulate ``scenario`` and write its run folder to ``out_dir``.
 
     Parameters
@@ -54,14 +76,13 @@ def execute_run(scenario: Scenario, out_dir: str | Path, *, plots: bool = True) 
     plots : bool
         Also draw the figures into ``out_dir/plots`` (the analysis package
         is imported only then).
-    """
-    surv = scenario.surveillance
-    if surv.kind == "mavlink" and surv.transport == "udp":  # one OS process per aircraft
-        from atm_dnf.transport.coordinator import run_udp
+    on_log : callable(t_s), optional
+        Progress callback (:class:`atm_dnf.progress.SimulatedTime`).
 
-        result = run_udp(scenario)
-    else:
-        result = Simulation(scenario).run()
+    The folder is written as it is: ownership and atomic publication are the
+    caller's (the CLI goes through :func:`atm_dnf.outputs.writing`).
+    """
+    result = simulate(scenario, on_log)
     folder = write_run_folder(result, out_dir)
     if plots:
         from analysis.plots import plot_run_folder

@@ -7,6 +7,7 @@
 | ``states.csv`` | (time, agent) |
 | ``summary.csv`` | agent |
 | ``pairs.csv`` | pair of agents |
+| ``separation.csv`` | (time, pair): pairwise centre distance (large fleets: near pairs) |
 | ``events.csv`` | event |
 | ``traffic.tlog`` | MAVLink packet (MAVLink surveillance only) |
 
@@ -29,9 +30,11 @@ import numpy as np
 import pandas as pd
 
 from atm_dnf import __version__
+from atm_dnf.geodesy import LocalFrame
 from atm_dnf.run.simulation import RunResult
 from atm_dnf.run.summary import (
     arrival_tolerances,
+    pair_distances,
     separation_events,
     summarise_agents,
     summarise_pairs,
@@ -43,6 +46,65 @@ STATE_COLUMNS = [
     "u_mps", "omega_bank_radps", "omega_elevation_radps", "omega_azimuth_radps", "phi",
     "speed_mps", "active", "saturated", "guard_active", "lyapunov",
 ]  # fmt: skip
+GEODETIC_COLUMNS = ["lat_deg", "lon_deg", "alt_m"]
+"""Geodetic position of each state row (WGS-84; ``alt_m`` above the datum of
+``world.origin_alt_m``), after the columns above and before the flight-model diagnostics."""
+
+SEPARATION_COLUMNS = ["t_s", "agent_a", "agent_b", "distance_m", "distance_over_clearance"]
+SEPARATION_ALL_PAIRS_MAX_AGENTS = 16
+"""Up to this many agents ``separation.csv`` holds every pair."""
+SEPARATION_NEAR_CLEARANCES = 10.0
+"""Beyond :data:`SEPARATION_ALL_PAIRS_MAX_AGENTS` agents, only the pairs whose minimum
+distance came within this many clearances (r_a + r_b)."""
+
+PAIRS_RENAMED = {"min_distance_m": "min_separation_m"}
+"""``pairs.csv`` calls the minimum centre distance what ``summary.csv`` calls it."""
+
+
+def geodetic_columns(result: RunResult) -> dict[str, np.ndarray]:
+    """``lat_deg, lon_deg, alt_m`` of every state row (time-major), from the scenario's
+    geodetic origin (``world.origin_*``; every scenario has one, see
+    :class:`atm_dnf.scenario.model.World`)."""
+    w = result.scenario.world
+    if result.position_m.size == 0:
+        return {name: np.empty(0) for name in GEODETIC_COLUMNS}
+    frame = LocalFrame(w.origin_lat_deg, w.origin_lon_deg, w.origin_alt_m)
+    lat, lon, alt = frame.ned_to_geodetic(result.position_m.reshape(-1, 3))
+    return {"lat_deg": lat, "lon_deg": lon, "alt_m": alt}
+
+
+def separation_frame(result: RunResult) -> pd.DataFrame:
+    """``separation.csv``: the centre distance of each pair at each log sample where both are
+    active, long format, time-major; its minimum per pair is ``pairs.csv``'s
+    ``min_separation_m`` (same samples, same arithmetic).
+
+    Pairs: all of them up to :data:`SEPARATION_ALL_PAIRS_MAX_AGENTS` agents, else those whose
+    minimum came within :data:`SEPARATION_NEAR_CLEARANCES` clearances.
+    """
+    sc = result.scenario
+    n = sc.n_agents
+    if n < 2 or len(result.t_s) == 0:
+        return pd.DataFrame(columns=SEPARATION_COLUMNS)
+    pairs, dist = pair_distances(result.position_m)  # (P, 2), (T, P)
+    radius = np.array([a.radius_m for a in sc.agents], dtype=float)
+    clearance = radius[pairs[:, 0]] + radius[pairs[:, 1]]
+    both = result.active[:, pairs[:, 0]] & result.active[:, pairs[:, 1]]
+    keep = np.ones(len(pairs), dtype=bool)
+    if n > SEPARATION_ALL_PAIRS_MAX_AGENTS:
+        nearest = np.where(both, dist, np.inf).min(axis=0)
+        keep = nearest <= SEPARATION_NEAR_CLEARANCES * clearance
+    k, p = np.nonzero(both & keep[None, :])
+    ids = np.array(result.agent_ids, dtype=object)
+    return pd.DataFrame(
+        {
+            "t_s": result.t_s[k],
+            "agent_a": ids[pairs[p, 0]],
+            "agent_b": ids[pairs[p, 1]],
+            "distance_m": dist[k, p],
+            "distance_over_clearance": dist[k, p] / clearance[p],
+        },
+        columns=SEPARATION_COLUMNS,
+    )
 
 
 def states_frame(result: RunResult) -> pd.DataFrame:
@@ -75,6 +137,8 @@ def states_frame(result: RunResult) -> pd.DataFrame:
         },
         columns=STATE_COLUMNS,
     )
+    for name, values in geodetic_columns(result).items():
+        df[name] = values
     # Flight-model diagnostics (JSBSim: autopilot references, flown commands) as extra columns.
     for name, values in result.model_diagnostics.items():
         df[name] = flat(values[:t_count])
@@ -172,12 +236,12 @@ def write_run_folder(result: RunResult, out_dir: str | Path) -> Path:
     and ``events.csv`` say why the run stopped.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)  # the caller owns it (atm_dnf.outputs)
     states_frame(result).to_csv(out / "states.csv", index=False)
     summary_frame(result).to_csv(out / "summary.csv", index=False)
-    summarise_pairs(result.scenario, result.t_s, result.position_m, result.active).to_csv(
-        out / "pairs.csv", index=False
-    )
+    pairs = summarise_pairs(result.scenario, result.t_s, result.position_m, result.active)
+    pairs.rename(columns=PAIRS_RENAMED).to_csv(out / "pairs.csv", index=False)
+    separation_frame(result).to_csv(out / "separation.csv", index=False)
     events_frame(result).to_csv(out / "events.csv", index=False)
     (out / "scenario.toml").write_text(scenario_to_toml(result.scenario), encoding="utf-8")
     if result.tlog is not None:

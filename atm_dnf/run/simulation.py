@@ -25,6 +25,7 @@ result keeps what was logged, with ``status = "failed"`` and the reason.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -194,6 +195,8 @@ class Simulation:
     flight_model, surveillance, planner : optional
         Replace the parts the scenario would build (tests, the open-loop
         replay, baselines).
+    on_log : callable(t_s), optional
+        Called at every log sample with the simulated time [s] (progress bars).
     """
 
     def __init__(
@@ -203,8 +206,10 @@ class Simulation:
         flight_model: FlightModel | None = None,
         surveillance: Surveillance | None = None,
         planner: Planner | None = None,
+        on_log: Callable[[float], None] | None = None,
     ) -> None:
         self.scenario = scenario
+        self.on_log = on_log
         self.envelope = make_envelope(scenario)
         self.flight_model = (
             flight_model if flight_model is not None else make_flight_model(scenario)
@@ -317,6 +322,8 @@ class Simulation:
                 buf.store_diagnostics(tick // log_every, flight_model.diagnostics())
                 saturated_since_log.fill(False)
                 run.guard_since_log.fill(False)
+                if self.on_log is not None:
+                    self.on_log(t)
             if tick == n_ticks:
                 break
             if stop_when_all_arrived and not state.active.any():
