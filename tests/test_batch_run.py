@@ -117,7 +117,8 @@ def test_killed_batch_resumes_with_every_run_exactly_once(local_batch: dict) -> 
     assert local_batch["first_returncode"] == -signal.SIGKILL
     assert KILL_AFTER <= local_batch["done_at_kill"] < len(planned)
     # the rerun skipped what was published before the kill and ran only the rest
-    assert f"skipped {local_batch['done_at_kill']}" in second.stderr
+    done = local_batch["done_at_kill"]
+    assert f"{len(planned) - done} of {len(planned)} runs to do ({done} already in" in second.stderr
     assert sorted(p.name for p in (out / "runs").iterdir()) == planned
     assert not list(out.glob(".tmp-*"))
     summary = pd.read_csv(out / "batch_summary.csv")
@@ -126,7 +127,7 @@ def test_killed_batch_resumes_with_every_run_exactly_once(local_batch: dict) -> 
     groups = pd.read_csv(out / "batch_groups.csv")
     assert {"mean", "std", "ci95_low", "ci95_high", "count"} <= set(groups.columns)
     assert set(groups["planner.resolver"]) == {"dnf", "none", "mvp"}
-    assert (out / "figures" / "min_separation.png").is_file()
+    assert (out / "plots" / "min_separation.png").is_file()
 
 
 @pytest.mark.slow

@@ -99,7 +99,7 @@ def test_compare_writes_both_runs_tracking_and_figures(crossing: Path, tmp_path:
     assert (table["max_deviation_m"] < DEVIATION_MAX_M).all()
     assert (table["open_loop_max_drift_m"] < OPEN_LOOP_DRIFT_MAX_M).all()
     assert (table["speed_tracking_rms_mps"] < 1.0).all()
-    assert (table["elevation_tracking_rms_deg"] < 0.5).all()
+    assert (np.degrees(table["elevation_tracking_rms_rad"]) < 0.5).all()
     # The kinematic run's states carry no autopilot columns, the JSBSim run's do.
     kin_states = pd.read_csv(out / "kinematic" / "states.csv")
     jsb_states = pd.read_csv(out / "jsbsim" / "states.csv")

@@ -115,7 +115,7 @@ def test_plot_run_folder(states: pd.DataFrame, tmp_path: Path) -> None:
     states.to_csv(tmp_path / "states.csv", index=False)
     pairs = pd.DataFrame(
         [
-            {"agent_a": a, "agent_b": b, "min_distance_m": 0.5, "time_of_min_s": 1.0,
+            {"agent_a": a, "agent_b": b, "min_separation_m": 0.5, "time_of_min_s": 1.0,
              "clearance_m": 2 * RADIUS_M, "violated": False}
             for a, b in itertools.combinations(AGENTS, 2)
         ]

@@ -125,7 +125,7 @@ def test_run_folder_has_the_contract_columns(seed_run: RunResult, tmp_path) -> N
     pairs = pd.read_csv(folder / "pairs.csv")
     assert len(pairs) == 6 and not pairs["violated"].any()
     assert np.allclose(pairs["clearance_m"], CLEARANCE)
-    assert np.min(pairs["min_distance_m"]) == pytest.approx(summary["min_separation_m"].min())
+    assert np.min(pairs["min_separation_m"]) == pytest.approx(summary["min_separation_m"].min())
     events = pd.read_csv(folder / "events.csv")
     assert list(events.columns) == ["t_s", "agent", "kind", "detail"]
     assert set(events["kind"]) == {"speed_guard"}

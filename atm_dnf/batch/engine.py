@@ -73,10 +73,17 @@ def finished_ids(out: Path) -> set[str]:
 
 
 def clean_stale(out: Path) -> int:
-    """Remove the ``out/.tmp-*`` staging folders a killed batch left (those holding atm-dnf's
-    marker, written when the staging folder was made); return how many. Nothing else is
-    removed: a folder in ``out/runs`` without a record was not published by this engine."""
-    stale = [p for p in out.glob(TMP_PREFIX + "*") if p.is_dir() and read_marker(p) is not None]
+    """Remove the ``out/.tmp-*`` staging folders a killed batch left; return how many.
+
+    Only those holding atm-dnf's marker (written right after the staging folder is made)
+    or nothing at all (killed between the two) are removed. Nothing else is: a folder in
+    ``out/runs`` without a record was not published by this engine.
+    """
+    stale = [
+        p
+        for p in out.glob(TMP_PREFIX + "*")
+        if p.is_dir() and (read_marker(p) is not None or not any(p.iterdir()))
+    ]
     for p in stale:
         shutil.rmtree(p, ignore_errors=True)
     return len(stale)
@@ -169,8 +176,8 @@ def make_executor(jobs: int, scheduler: str | None) -> Iterator[cf.Executor]:
             try:
                 yield pool
             except BaseException:
+                _stop_workers(pool)  # before shutdown, which forgets the processes
                 pool.shutdown(wait=False, cancel_futures=True)
-                _stop_workers(pool)
                 raise
         return
     check_scheduler(scheduler)

@@ -69,7 +69,7 @@ def execute(args: argparse.Namespace) -> int:
     """Validate, connect, run, report; returns the exit code."""
     from analysis.reports import folder_metrics, write_reports
     from atm_dnf.batch import load_study, run_batch
-    from atm_dnf.batch.engine import make_executor, pending_runs, study_hash
+    from atm_dnf.batch.engine import check_scheduler, make_executor, pending_runs, study_hash
     from atm_dnf.outputs import Owner, plan, writing
     from atm_dnf.progress import RunCounter, progress_wanted
 
@@ -78,6 +78,8 @@ def execute(args: argparse.Namespace) -> int:
     study = load_study(args.study)
     owner = Owner("batch", study_hash(study), source=str(args.study))
     resumed = plan(args.out, owner, overwrite=args.overwrite, resumable=True)  # refuse early
+    if args.scheduler:
+        check_scheduler(args.scheduler)  # unreachable: one line, exit 2, nothing written
     todo = pending_runs(study, args.out, args.retry_failed) if resumed.mode == "resume" else None
     n_todo = len(study.runs) if todo is None else len(todo)
     where = args.scheduler if args.scheduler else f"{args.jobs} local process(es)"
