@@ -283,9 +283,5 @@ def run_batch(
                     record = record_failure(futures[future], out, f"{type(err).__name__}: {err}")
                 if progress is not None:
                     progress.update(str(record.get("status")), bool(record.get("skipped")))
-    records = []
-    for spec in study.runs:
-        record = read_record(final_dir(out, spec.run_id))
-        if record is not None:
-            records.append(record)
-    return records
+    published = (read_record(final_dir(out, spec.run_id)) for spec in study.runs)
+    return [r for r in published if r is not None]
