@@ -1,5 +1,5 @@
 # One command to set up and run the demo, one to set up and run the tests.
-#   make demo   - create .venv, install atm-dnf, fly the paper's Section V scenario
+#   make demo   - create .venv, install atm-dnf (runtime dependencies only), fly Section V
 #   make test   - create .venv, install atm-dnf with its dev tools, lint, type-check, test
 #   make bench  - the benchmarks whose figures are quoted in README.md
 #   make compare - the kinematic vs JSBSim comparison of the scaled Section V
@@ -8,16 +8,25 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+RUNTIME_STAMP := $(VENV)/.runtime
 
 .PHONY: demo test lint typecheck pytest bench compare clean
 
+# the development tools (tests, lint, type-check, Dask for the cluster tests)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
-	touch $(STAMP)
+	touch $(STAMP) $(RUNTIME_STAMP)
 
-demo: $(STAMP)
+# atm-dnf and its runtime dependencies only (the dev install above includes them)
+$(RUNTIME_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(RUNTIME_STAMP)
+
+demo: $(RUNTIME_STAMP)
 	$(BIN)/atm-dnf run scenarios/seed_4agents.toml --out runs/seed_4agents
 
 lint: $(STAMP)

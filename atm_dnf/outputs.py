@@ -206,6 +206,7 @@ def clean_staging(target: Path) -> int:
     Only folders named ``.<name>.atm-dnf-new-*`` or ``.<name>.atm-dnf-old-*`` that hold
     atm-dnf's marker, made on this host by a process that no longer runs, are removed.
     """
+    target = target.resolve()
     parent = target.parent
     if not parent.is_dir():
         return 0
@@ -255,18 +256,18 @@ def plan(
     if target.exists() and not target.is_dir():
         raise InputError([f"{target}: --out: expected a folder, got an existing file"])
     _check_writable(target)
-    staging = target.parent / f".{target.name}{STAGING_INFIX}-{uuid.uuid4().hex[:8]}"
+    real = target.resolve()
+    staging = real.parent / f".{real.name}{STAGING_INFIX}-{uuid.uuid4().hex[:8]}"
     if resumable:
-        staging = target.parent / f".{target.name}{STAGING_INFIX}"
+        staging = real.parent / f".{real.name}{STAGING_INFIX}"
     if not target.exists() or not _entries(target):
         return Plan(target, target if resumable else staging, "new", target.exists())
     marker = read_marker(target)
     if not overwrite and not own:
         if marker is None:
-            shown = ", ".join(_entries(target)[:3])
-            raise _refusal(
-                target, f"the folder is not empty ({shown}, ...) and atm-dnf did not make it"
-            )
+            entries = _entries(target)
+            shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+            raise _refusal(target, f"the folder is not empty ({shown}) and atm-dnf did not make it")
         if marker.get("command") != owner.command:
             raise _refusal(
                 target, f"the folder holds the output of `atm-dnf {marker.get('command')}`"
@@ -280,6 +281,9 @@ def plan(
             )
     if resumable and not overwrite and marker is not None:
         return Plan(target, target, "resume", True)
+    cwd = Path.cwd().resolve()
+    if real == cwd or real in cwd.parents:
+        raise InputError([f"{target}: --out: cannot replace the current folder or one above it"])
     return Plan(target, staging, "replace", True)
 
 
@@ -303,7 +307,8 @@ def publish(p: Plan) -> Path:
         return p.target
     target = p.target
     if target.is_dir() and _entries(target):
-        old = target.parent / f".{target.name}{OLD_INFIX}-{uuid.uuid4().hex[:8]}"
+        real = target.resolve()
+        old = real.parent / f".{real.name}{OLD_INFIX}-{uuid.uuid4().hex[:8]}"
         os.rename(target, old)
         try:
             os.rename(p.work, target)
