@@ -152,3 +152,19 @@ def test_plot_refuses_a_folder_it_cannot_read(tmp_path: Path, capsys) -> None:
     assert main(["plot", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "expected a run folder" in err
+
+
+def test_plot_draws_a_comparison_folder(tmp_path: Path, capsys) -> None:
+    from tests.test_output_safety import CROSSING_C172P
+
+    scenario = tmp_path / "crossing.toml"
+    scenario.write_text(CROSSING_C172P)
+    out = tmp_path / "cmp"
+    assert main(["compare", str(scenario), "--out", str(out), "--no-plots"]) == 0
+    assert not list(out.rglob("*.png"))
+    assert main(["plot", str(out)]) == 0
+    for name in ("kinematic", "jsbsim"):
+        assert (out / name / "plots" / "trajectories.png").is_file()
+    drawn = sorted(p.name for p in (out / "plots").glob("*.png"))
+    assert drawn == ["compare_deviation.png", "compare_trajectories.png"]
+    assert (out / "tracking.csv").is_file()  # the table is not redrawn, only the figures
