@@ -60,7 +60,7 @@ def test_a_killed_and_resumed_search_has_the_same_history(
     history = out / "search_history.csv"
     command = [sys.executable, "-m", "atm_dnf", "search", str(spec), "--out", str(out)]
     proc = subprocess.Popen(
-        [*command, "--jobs", "2", "--no-figures"],
+        [*command, "--jobs", "2", "--no-plots"],
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -76,7 +76,7 @@ def test_a_killed_and_resumed_search_has_the_same_history(
         proc.wait()
     done_before = _rows(history)
     assert KILL_AFTER <= done_before < BUDGET
-    assert main(["search", str(spec), "--out", str(out), "--jobs", "2", "--no-figures"]) == 0
+    assert main(["search", str(spec), "--out", str(out), "--jobs", "2", "--no-plots"]) == 0
     err = capsys.readouterr().err
     assert f"({POPULATION} run, 0 replayed)" in err  # the rest was run
     assert f"(0 run, {POPULATION} replayed)" in err  # the recorded batches were not
@@ -127,5 +127,5 @@ def test_a_dask_cluster_gives_the_same_history(
     spec, whole = searched
     out = tmp_path / "dask"
     command = ["search", str(spec), "--out", str(out), "--scheduler", dask_cluster]
-    assert main([*command, "--no-figures"]) == 0
+    assert main([*command, "--no-plots"]) == 0
     assert (out / "search_history.csv").read_bytes() == (whole / "search_history.csv").read_bytes()

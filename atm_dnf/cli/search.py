@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from atm_dnf.cli.arguments import non_negative_int, positive_int
+from atm_dnf.cli.arguments import add_no_plots_flag, non_negative_int, positive_int
 from atm_dnf.errors import InputError
 
 
@@ -53,9 +53,7 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--seed", type=non_negative_int, metavar="S", help="optimiser seed (search.seed)"
     )
-    parser.add_argument(
-        "--no-figures", action="store_true", help="skip the convergence figure and run plots"
-    )
+    add_no_plots_flag(parser)
     parser.set_defaults(execute=execute)
 
 
@@ -80,7 +78,7 @@ def execute(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         scheduler=args.scheduler,
         progress=sys.stderr,
-        figures=not args.no_figures,
+        figures=not args.no_plots,
     )
     print(f"search folder: {outcome.out}" + (" (resumed)" if outcome.resumed else ""))
     for resolver, best in outcome.worst.items():
