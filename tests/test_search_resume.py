@@ -115,8 +115,8 @@ def test_a_foreign_or_other_search_folder_is_refused(
     lines = capsys.readouterr().err.strip().splitlines()
     problems = [line for line in lines if ": --out: " in line]
     assert len(problems) == 2
-    assert "without search_marker.json" in problems[0]
-    assert "another search" in problems[1]
+    assert "atm-dnf did not make it" in problems[0]
+    assert "another study" in problems[1]  # another search spec: another content hash
 
 
 def test_a_dask_cluster_gives_the_same_history(
