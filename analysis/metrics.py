@@ -41,9 +41,12 @@ Definitions (NED frame: horizontal = (x, y), vertical = z):
   (rad^2/s); ``effort_speed_mps`` =
   total variation ``sum |u_{k+1} - u_k|`` of the commanded speed (m/s);
   ``peak_omega_radps`` = largest ``|omega|`` and ``peak_u_mps`` = largest
-  ``|u|`` over the active log samples. The split of the DNF's effort into
-  its feedback part ``-k_phi (phi - phi_hat)`` and its feed-forward part
-  ``d/dt phi_hat`` needs both parts logged by the planner (not yet).
+  ``|u|`` over the active log samples; split, with the same definition,
+  into ``effort_feedback_rad2ps`` (the part ``-k_phi (phi - phi_hat)`` of
+  (3b), (3c): ``omega - omega_feedforward``) and ``effort_feedforward_rad2ps``
+  (the DNF's ``d/dt phi_hat``, ``states.csv``'s ``omega_feedforward_*``;
+  zero for the baselines). The two parts need not add up to the total
+  (cross term).
 * **time saturated**: log periods in which the envelope clipped a command [s];
   ``saturated_fraction`` = that time over the active time (time on an
   envelope limit).
@@ -111,6 +114,8 @@ class Trajectories:
     active, saturated : ndarray of bool, shape (T, N)
     u_mps : ndarray, shape (T, N)
     omega_radps : ndarray, shape (T, N, 3)
+    omega_feedforward_radps : ndarray, shape (T, N, 3)
+        The feed-forward part of ``omega_radps`` (zero where ``states.csv`` has none).
     """
 
     t_s: np.ndarray
@@ -120,6 +125,7 @@ class Trajectories:
     saturated: np.ndarray
     u_mps: np.ndarray
     omega_radps: np.ndarray
+    omega_feedforward_radps: np.ndarray
 
     @property
     def dt_s(self) -> np.ndarray:
@@ -162,9 +168,9 @@ def trajectories_from_states(
     pos = np.stack([col("x_m", np.nan), col("y_m", np.nan), col("z_m", np.nan)], axis=-1)
     present = np.all(np.isfinite(pos), axis=-1)
     active = (col("active", 1.0) > 0.5) & present
-    omega = np.stack(
-        [col(f"omega_{k}_radps", 0.0) for k in ("bank", "elevation", "azimuth")], axis=-1
-    )
+    axes = ("bank", "elevation", "azimuth")
+    omega = np.stack([col(f"omega_{k}_radps", 0.0) for k in axes], axis=-1)
+    feedforward = np.stack([col(f"omega_feedforward_{k}_radps", 0.0) for k in axes], axis=-1)
     return Trajectories(
         t_s=t,
         agents=ids,
@@ -173,6 +179,7 @@ def trajectories_from_states(
         saturated=col("saturated", 0.0) > 0.5,
         u_mps=col("u_mps", 0.0),
         omega_radps=omega,
+        omega_feedforward_radps=feedforward,
     )
 
 
@@ -293,6 +300,9 @@ def agent_metrics(
         first = int(np.argmax(act)) if act.any() else 0
         straight = float(np.linalg.norm(np.asarray(goal_m[ident], dtype=float) - pos[first]))
         omega2 = np.sum(trajectories.omega_radps[:, i] ** 2, axis=-1)
+        feedforward = trajectories.omega_feedforward_radps[:, i]
+        ff2 = np.sum(feedforward**2, axis=-1)
+        fb2 = np.sum((trajectories.omega_radps[:, i] - feedforward) ** 2, axis=-1)
         du = np.abs(np.diff(trajectories.u_mps[:, i]))
         ok_reached = reached.get(ident, False)
         active_time = float(np.sum(dt[act]))
@@ -309,6 +319,8 @@ def agent_metrics(
                 "straight_line_m": straight,
                 "path_stretch": path / straight if straight > 0 else math.nan,
                 "effort_omega_rad2ps": float(np.sum((omega2 * dt)[act])),
+                "effort_feedback_rad2ps": float(np.sum((fb2 * dt)[act])),
+                "effort_feedforward_rad2ps": float(np.sum((ff2 * dt)[act])),
                 "effort_speed_mps": float(np.sum(du[seg & act[1:]])),
                 "peak_omega_radps": float(np.max(omega_norm)) if len(omega_norm) else math.nan,
                 "peak_u_mps": float(np.max(u_abs)) if len(u_abs) else math.nan,
@@ -466,6 +478,7 @@ def run_metrics(
     ``settled_fraction``), ``reached_goal_all`` (0/1), ``time_to_goal_mean_s``,
     ``time_to_goal_max_s``, ``path_stretch_mean``, ``path_stretch_max`` (over
     agents that reached their goals), ``effort_omega_rad2ps``,
+    ``effort_feedback_rad2ps``, ``effort_feedforward_rad2ps``,
     ``effort_speed_mps``, ``saturated_fraction`` (means over agents),
     ``peak_omega_radps``, ``peak_u_mps`` (max over agents),
     ``time_saturated_s`` (total), ``livelocked_agents`` and ``livelock_any``
@@ -515,6 +528,8 @@ def run_metrics(
     out["path_stretch_mean"] = _mean(arrived["path_stretch"])
     out["path_stretch_max"] = _max(arrived["path_stretch"])
     out["effort_omega_rad2ps"] = _mean(agents["effort_omega_rad2ps"])
+    out["effort_feedback_rad2ps"] = _mean(agents["effort_feedback_rad2ps"])
+    out["effort_feedforward_rad2ps"] = _mean(agents["effort_feedforward_rad2ps"])
     out["effort_speed_mps"] = _mean(agents["effort_speed_mps"])
     out["saturated_fraction"] = _mean(agents["saturated_fraction"])
     out["peak_omega_radps"] = _max(agents["peak_omega_radps"])

@@ -54,11 +54,21 @@ def _resolve(name: str, module: str, is_package: bool, level: int) -> str:
 
 
 def _imports(module: str, path: Path, modules: dict[str, Path]) -> set[str]:
-    """Modules of ours that ``module`` imports (anywhere in its source)."""
+    """Modules of ours that ``module`` imports at run time (anywhere in its source, not
+    counting ``if TYPE_CHECKING:`` blocks, which never run)."""
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     is_package = path.name == "__init__.py"
+    typing_only = {
+        id(inner)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+        for stmt in node.body
+        for inner in ast.walk(stmt)
+    }
     out: set[str] = set()
     for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             targets = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):

@@ -158,10 +158,11 @@ def _commands(tmp_path: Path, short: Path) -> dict[str, list[str]]:
 
 EXPECTED = {  # what each command's folder holds (top level), marker included
     "run": {MARKER, "manifest.json", "scenario.toml", "states.csv", "summary.csv", "pairs.csv",
-            "separation.csv", "events.csv"},
+            "separation.csv", "events.csv", "monitors.csv"},
     "compare": {MARKER, "kinematic", "jsbsim", "tracking.csv"},
     "generate": {MARKER, "encounters.csv", "head_on_s0_0000.toml", "head_on_s0_0001.toml"},
-    "batch": {MARKER, "batch_plan.json", "batch_summary.csv", "batch_groups.csv", "runs"},
+    "batch": {MARKER, "batch_plan.json", "batch_summary.csv", "batch_groups.csv",
+              "batch_compare.csv", "runs"},
 }  # fmt: skip
 
 

@@ -44,11 +44,11 @@ population = 5
 
 def test_reach_time_is_the_last_arrival_or_the_penalty() -> None:
     summary = pd.DataFrame(
-        {"agent": ["A1", "A2"], "arrived": [True, True], "arrival_time_s": [3.5, 4.25]}
+        {"agent": ["A1", "A2"], "reached_goal": [True, True], "reach_time_s": [3.5, 4.25]}
     )
     assert reach_time_s(summary, 10.0) == 4.25
-    summary.loc[1, "arrived"] = False
-    summary.loc[1, "arrival_time_s"] = float("nan")
+    summary.loc[1, "reached_goal"] = False
+    summary.loc[1, "reach_time_s"] = float("nan")
     assert reach_time_s(summary, 10.0) == NEVER_REACHED_FACTOR * 10.0
 
 
@@ -60,7 +60,7 @@ def test_time_to_goal_is_maximised_and_read_from_each_run(tmp_path: Path) -> Non
     for row in outcome.rows:
         run = read_run_folder(final_dir(tmp_path / "out" / EVALUATIONS, row.run_ids[0]))
         duration = run.scenario_table()["simulation"]["duration_s"]
-        assert row.objective == float(run.summary["arrival_time_s"].max())
+        assert row.objective == float(run.summary["reach_time_s"].max())
         assert 0.0 < row.objective < duration  # straight to the goal: every aircraft arrives
         assert row.score == -row.objective  # maximised
     worst = outcome.worst["none"]

@@ -362,6 +362,9 @@ class PlanOutput:
         Agent i's term V_i of eq. (6) (NaN for planners without one).
     guard_active : ndarray of bool, shape (M,)
         Whether the speed bound (guard for P_i -> 0) clipped the command.
+    omega_feedforward_radps : ndarray, shape (M, 3), or None
+        The feed-forward part of ``omega_radps`` (the DNF's d/dt phi_hat of (3b), (3c));
+        the rest is feedback. None: no feed-forward part (the baselines), i.e. zero.
     """
 
     u_mps: FloatArray
@@ -369,6 +372,7 @@ class PlanOutput:
     phi: FloatArray
     lyapunov_terms: FloatArray
     guard_active: BoolArray
+    omega_feedforward_radps: FloatArray | None = None
 
 
 class Planner(Protocol):

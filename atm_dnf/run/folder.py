@@ -48,6 +48,13 @@ STATE_COLUMNS = [
     "u_mps", "omega_bank_radps", "omega_elevation_radps", "omega_azimuth_radps", "phi",
     "speed_mps", "active", "saturated", "guard_active", "lyapunov",
 ]  # fmt: skip
+FEEDFORWARD_COLUMNS = [
+    "omega_feedforward_bank_radps", "omega_feedforward_elevation_radps",
+    "omega_feedforward_azimuth_radps",
+]  # fmt: skip
+"""The feed-forward part of each omega command (the DNF's d/dt phi_hat; 0 for the
+baselines); the feedback part is ``omega_* - omega_feedforward_*``. After the geodetic
+columns."""
 GEODETIC_COLUMNS = ["lat_deg", "lon_deg", "alt_m"]
 """Geodetic position of each state row (WGS-84; ``alt_m`` above the datum of
 ``world.origin_alt_m``), after the columns above and before the flight-model diagnostics."""
@@ -141,6 +148,10 @@ def states_frame(result: RunResult) -> pd.DataFrame:
     )
     for name, values in geodetic_columns(result).items():
         df[name] = values
+    if result.omega_feedforward_radps is not None and t_count:
+        ff = flat(result.omega_feedforward_radps)
+        for c, name in enumerate(FEEDFORWARD_COLUMNS):
+            df[name] = ff[:, c]
     # Flight-model diagnostics (JSBSim: autopilot references, flown commands) as extra columns.
     for name, values in result.model_diagnostics.items():
         df[name] = flat(values[:t_count])

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from atm_dnf.dynamics.base import FlightModel, FlightModelFailure
-from atm_dnf.planners.observation import ObservationBuilder, Planner
+from atm_dnf.planners.observation import ObservationBuilder, Planner, PlanOutput
 from atm_dnf.run.capture import CaptureRule, hold_goal_commands
 from atm_dnf.run.factory import (
     agent_radii,
@@ -129,6 +129,10 @@ class RunResult:
         crossings) and per physics step (limits): the fields of
         :class:`PlannerTrace` as a plain table (``PlannerTrace(**planner_trace)``);
         None for a result built without a simulation.
+    omega_feedforward_radps : ndarray, shape (T, N, 3), or None
+        The feed-forward part of ``omega_radps`` at each log sample [rad/s] (the DNF's
+        d/dt phi_hat; zero for the baselines); the feedback part is the rest. None for a
+        result built without it (older code paths).
     """
 
     scenario: Scenario
@@ -155,6 +159,7 @@ class RunResult:
     capture_radius_m: FloatArray | None = None
     model_diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
     planner_trace: dict[str, Any] | None = None
+    omega_feedforward_radps: FloatArray | None = None
 
     @property
     def agent_ids(self) -> list[str]:
@@ -512,6 +517,7 @@ class Simulation:
                     run.v_terms,
                     saturated_since_log,
                     run.guard_since_log,
+                    run.omega_feedforward,
                 )
                 buf.store_diagnostics(tick // log_every, flight_model.diagnostics())
                 saturated_since_log.fill(False)
@@ -545,6 +551,7 @@ class Simulation:
         run.guard_since_log |= guard
         run.phi, run.v_terms = out.phi, out.lyapunov_terms
         state, u, omega = self._apply_capture(t, state, out.u_mps, out.omega_radps, run)
+        run.omega_feedforward = _held_feedforward(out, omega)
         episodes = run.monitor.planner_tick(t, state, u, guard, out.lyapunov_terms)
         for start, i, duration, ticks in episodes:
             run.events.append(_guard_event(start, run.ids[i], duration, ticks))
@@ -607,6 +614,8 @@ class _RunProgress:
         Aircraft captured so far (the finite entries of ``captured_at``).
     monitor : _MonitorAccumulator
         The monitors' accumulators.
+    omega_feedforward : ndarray, shape (N, 3)
+        Feed-forward part of the held omega command [rad/s] (0 before the first tick).
     """
 
     ids: list[str]
@@ -618,6 +627,7 @@ class _RunProgress:
     saturated_since_log: BoolArray
     guard_since_log: BoolArray
     monitor: _MonitorAccumulator
+    omega_feedforward: FloatArray
     n_captured: int = 0
 
     @staticmethod
@@ -633,7 +643,17 @@ class _RunProgress:
             saturated_since_log=np.zeros(n, dtype=bool),
             guard_since_log=np.zeros(n, dtype=bool),
             monitor=monitor,
+            omega_feedforward=np.zeros((n, 3)),
         )
+
+
+def _held_feedforward(out: PlanOutput, omega_held: FloatArray) -> FloatArray:
+    """Feed-forward part of the held omega (N, 3) [rad/s]: the planner's, zero without one
+    and on the rows the capture rule replaced (those fly the hold-goal law, all feedback)."""
+    if out.omega_feedforward_radps is None:
+        return np.zeros_like(omega_held)
+    replaced = np.any(omega_held != out.omega_radps, axis=1)
+    return np.where(replaced[:, None], 0.0, out.omega_feedforward_radps)
 
 
 class _LogBuffers:
@@ -646,6 +666,7 @@ class _LogBuffers:
         self.speed = np.full((n_samples, n_agents), np.nan)
         self.u = np.full((n_samples, n_agents), np.nan)
         self.omega = np.full((n_samples, n_agents, 3), np.nan)
+        self.omega_ff = np.full((n_samples, n_agents, 3), np.nan)
         self.phi = np.full((n_samples, n_agents), np.nan)
         self.v = np.full(n_samples, np.nan)
         self.active = np.zeros((n_samples, n_agents), dtype=bool)
@@ -675,6 +696,7 @@ class _LogBuffers:
         v_terms: FloatArray,
         saturated: BoolArray,
         guard: BoolArray,
+        omega_feedforward: FloatArray,
     ) -> None:
         self.t[k] = t
         self.pos[k] = state.position_m
@@ -682,6 +704,7 @@ class _LogBuffers:
         self.speed[k] = state.speed_mps
         self.u[k] = commands.u_mps
         self.omega[k] = commands.omega_radps
+        self.omega_ff[k] = omega_feedforward
         self.phi[k] = phi
         self.v[k] = float(np.where(state.active, v_terms, 0.0).sum())
         self.active[k] = state.active
@@ -701,6 +724,7 @@ class _LogBuffers:
             "speed_mps": self.speed[:c],
             "u_mps": self.u[:c],
             "omega_radps": self.omega[:c],
+            "omega_feedforward_radps": self.omega_ff[:c],
             "phi": self.phi[:c],
             "lyapunov": self.v[:c],
             "active": self.active[:c],

@@ -405,6 +405,7 @@ def _merge(scenario: Scenario, clock: _Clock, wall_time_s: float) -> RunResult:
         speed_mps=stack("speed_mps", np.nan),
         u_mps=stack("u_mps", np.nan),
         omega_radps=stack("omega_radps", np.nan),
+        omega_feedforward_radps=stack("omega_feedforward_radps", np.nan),
         phi=stack("phi", np.nan),
         lyapunov=lyapunov,
         active=active,

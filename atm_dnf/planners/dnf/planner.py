@@ -179,13 +179,18 @@ class DNFPlanner:
         -------
         PlanOutput
             ``u_mps`` (M,) [m/s], ``omega_radps`` (M, 3) [rad/s], Phi_i,
-            V_i and the guard flags.
+            V_i, the guard flags, and the feed-forward part of omega: (0, d/dt
+            phi_hat_2, d/dt phi_hat_3) (the bank law (3b) has none).
         """
         u, omega, diag = self.diagnostics(obs)
+        feedforward = np.zeros_like(omega)
+        feedforward[:, 1] = diag[kernels.D_RATE_EL]
+        feedforward[:, 2] = diag[kernels.D_RATE_AZ]
         return PlanOutput(
             u_mps=u,
             omega_radps=omega,
             phi=diag[kernels.D_PHI],
             lyapunov_terms=diag[kernels.D_V],
             guard_active=diag[kernels.D_GUARD] != 0.0,
+            omega_feedforward_radps=feedforward,
         )
