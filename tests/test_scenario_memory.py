@@ -27,8 +27,8 @@ from atm_dnf.scenario.model import Scenario
 
 ESTIMATE_OVER_MEASURED = (1.0, 2.0)
 """Allowed range of (estimated growth) / (measured growth) of a run's memory: never below
-the measured growth, at most twice it (measured 1.68 with the compiled planner, 1.22 with
-the numpy one, whose temporaries were a larger part of the peak)."""
+the measured growth, at most twice it (measured 1.24 with the compiled planner and the
+feed-forward columns)."""
 
 
 def _scenario(duration_s: float) -> Scenario:

@@ -32,16 +32,17 @@ several runs side by side.
 """
 
 F8 = 8  # [bytes] one float64 (or an object pointer)
-LOG_BYTES_PER_AGENT_SAMPLE = 12 * F8 + 3
+LOG_BYTES_PER_AGENT_SAMPLE = 15 * F8 + 3
 """Log buffers per aircraft and sample: position (3), orientation (3), speed, u,
-omega (3), phi as float64; active, saturated, guard as bool."""
+omega (3), its feed-forward part (3), phi as float64; active, saturated, guard as bool."""
 LOG_BYTES_PER_SAMPLE = 2 * F8
 """Log buffers per sample: time and the Lyapunov function V."""
 JSBSIM_BYTES_PER_AGENT_SAMPLE = 9 * F8 + 2
 """JSBSim model diagnostics per aircraft and sample (9 float64 and 2 bool columns)."""
-STATES_FRAME_BYTES_PER_ROW = 2 * (15 * F8 + 3)
-"""``states.csv`` frame per (sample, aircraft) row: 15 eight-byte and 3 bool columns,
-counted twice for the arrays it is built from."""
+STATES_FRAME_BYTES_PER_ROW = 2 * (21 * F8 + 3)
+"""``states.csv`` frame per (sample, aircraft) row: 21 eight-byte columns (with the
+geodetic and feed-forward ones) and 3 bool columns, counted twice for the arrays it is
+built from."""
 PAIR_BYTES_PER_PAIR_SAMPLE = 3 * F8 + F8 + 1 + F8
 """``pairs.csv`` per pair and sample: the difference vectors, the distances, the
 both-active mask and the masked distances."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from atm_dnf.errors import InputError
 from atm_dnf.outputs import Owner, plan, start
 from atm_dnf.search.spec import SearchSpec
 
@@ -29,6 +30,11 @@ def claim_search_folder(out: Path, spec: SearchSpec) -> bool:
         output of another command, or the folder of another search (another content hash).
     """
     owner = Owner("search", spec.content_hash, str(spec.path))
-    claim = plan(out, owner, resumable=True)
+    try:
+        claim = plan(out, owner, resumable=True)
+    except InputError as err:  # search has no --overwrite: point to another folder instead
+        hint = "pass --overwrite to replace it"
+        lines = [line.replace(hint, "use another --out") for line in err.problems]
+        raise InputError(lines) from None
     start(claim, owner)
     return claim.mode == "resume"
