@@ -116,10 +116,11 @@ class _Timed:
 
 
 class _PlannerProxy:
-    """A Planner whose ``plan`` is a timed callable."""
+    """A Planner whose ``plan`` is a timed callable (the wrapped planner's neighbour radius)."""
 
-    def __init__(self, plan: _Timed) -> None:
+    def __init__(self, plan: _Timed, neighbour_radius_m: float | None) -> None:
         self.plan = plan
+        self.neighbour_radius_m = neighbour_radius_m
 
 
 def coupled_run(
@@ -135,7 +136,8 @@ def coupled_run(
     planner = make_planner(scenario)
     plan = _Timed(planner.plan)
     model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend=backend)
-    sim = Simulation(scenario, planner=_PlannerProxy(plan), flight_model=model)
+    proxy = _PlannerProxy(plan, planner.neighbour_radius_m)
+    sim = Simulation(scenario, planner=proxy, flight_model=model)
     step = _Timed(model.step)
     model.step = step  # type: ignore[method-assign]
     frames = _Timed(model.backend.fly)
