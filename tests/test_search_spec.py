@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 
 import pytest
@@ -113,3 +114,19 @@ def test_every_problem_of_a_spec_is_reported_at_once(tmp_path: Path) -> None:
         "search.params.speed_policy",
         "search.params.aircraft",
     ], err.value.problems
+
+
+def test_an_unreachable_scheduler_is_one_line_and_nothing_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with socket.socket() as probe:  # a loopback port where nothing listens
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    out = tmp_path / "out"
+    code = main(
+        ["search", str(SHIPPED), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{port}"]
+    )
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert not out.exists()
+    assert [line for line in lines if "--scheduler" in line] == [lines[-1]]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 
 def _int_at_least(text: str, minimum: int, what: str) -> int:
@@ -41,4 +42,21 @@ def add_no_plots_flag(parser: argparse.ArgumentParser) -> None:
         "--no-plots",
         action="store_true",
         help="skip the figures (plots/); `atm-dnf plot FOLDER` draws them later",
+    )
+
+
+def add_pool_flags(parser: argparse.ArgumentParser, work: str) -> None:
+    """``--jobs N`` (local worker processes) and ``--scheduler ADDRESS`` (a Dask cluster
+    instead) for the commands that run many simulations; ``work`` says what runs there."""
+    parser.add_argument(
+        "--jobs",
+        type=positive_int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="local worker processes (default: the number of CPUs)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help=f"Dask scheduler address (tcp://HOST:PORT): {work} on that cluster instead",
     )

@@ -20,12 +20,11 @@ written.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
 
-from atm_dnf.cli.arguments import add_no_plots_flag, add_overwrite_flag, positive_int
+from atm_dnf.cli.arguments import add_no_plots_flag, add_overwrite_flag, add_pool_flags
 from atm_dnf.errors import InputError
 from atm_dnf.progress import add_progress_flags
 
@@ -39,18 +38,7 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("study", type=Path, metavar="STUDY", help="study TOML file")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="batch folder")
-    parser.add_argument(
-        "--jobs",
-        type=positive_int,
-        default=os.cpu_count() or 1,
-        metavar="N",
-        help="local worker processes (default: the number of CPUs)",
-    )
-    parser.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="Dask scheduler address (tcp://HOST:PORT): run on that cluster instead",
-    )
+    add_pool_flags(parser, "run")
     parser.add_argument(
         "--retry-failed", action="store_true", help="run again the runs recorded as failed"
     )

@@ -16,12 +16,11 @@ give the recorded objective exactly.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
 
-from atm_dnf.cli.arguments import add_no_plots_flag, non_negative_int, positive_int
+from atm_dnf.cli.arguments import add_no_plots_flag, add_pool_flags, non_negative_int, positive_int
 from atm_dnf.errors import InputError
 
 
@@ -38,18 +37,7 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--budget", type=positive_int, metavar="N", help="evaluations per resolver (search.budget)"
     )
-    parser.add_argument(
-        "--jobs",
-        type=positive_int,
-        default=os.cpu_count() or 1,
-        metavar="N",
-        help="local worker processes (default: the number of CPUs)",
-    )
-    parser.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="Dask scheduler address (tcp://HOST:PORT): evaluate on that cluster instead",
-    )
+    add_pool_flags(parser, "evaluate")
     parser.add_argument(
         "--seed", type=non_negative_int, metavar="S", help="optimiser seed (search.seed)"
     )
@@ -67,6 +55,10 @@ def execute(args: argparse.Namespace) -> int:
             [f"{args.spec}: (file): expected a search spec TOML file, got no such file"]
         )
     spec = load_search_spec(args.spec, budget=args.budget, seed=args.seed)
+    if args.scheduler:
+        from atm_dnf.batch.engine import check_scheduler
+
+        check_scheduler(args.scheduler)  # unreachable: one line, exit 2, nothing written
     where = args.scheduler if args.scheduler else f"{args.jobs} local process(es)"
     sys.stderr.write(
         f"search {spec.name}: {len(spec.resolvers)} resolver(s) x {spec.budget} evaluations "
