@@ -89,3 +89,14 @@ def test_available_memory_is_read_from_meminfo(tmp_path: Path) -> None:
     assert available_memory_bytes(meminfo) == 1234567 * 1024
     real = available_memory_bytes()
     assert real is not None and real > 0
+
+
+def test_an_airspace_sized_run_is_not_refused_for_its_pairs() -> None:
+    """Beyond 64 aircraft the pair outputs cover the near pairs only, and so does the
+    estimate: a 10,000-aircraft, 2 s run at 10 Hz stays far below 2 GiB [bytes]."""
+    size = estimate_run_bytes(
+        duration_s=2.0, physics_hz=10, log_hz=10, n_agents=10_000, jsbsim=False, broadcast_hz=None
+    )
+    assert size.total_bytes < 2 * 1024**3
+    all_pairs = 10_000 * 9_999 // 2 * 21  # 21 log samples of every pair
+    assert size.total_bytes < all_pairs  # the all-pairs count would be 50 million per sample

@@ -39,11 +39,12 @@ import pandas as pd
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
+from atm_dnf.scenario.memory import ALL_PAIRS_MAX_AGENTS
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import FloatArray, wrap_angle
 
-ALL_PAIRS_MAX_AGENTS = 64
-"""Up to this many aircraft, ``pairs.csv`` and the pair metrics cover every pair."""
+# Up to ALL_PAIRS_MAX_AGENTS aircraft, pairs.csv and the pair metrics cover every pair
+# (declared with the memory estimate that depends on it).
 
 PAIR_REACH_CLEARANCES = 10.0
 """Beyond :data:`ALL_PAIRS_MAX_AGENTS`, a pair is listed when its centre distance

@@ -43,6 +43,13 @@ STATES_FRAME_BYTES_PER_ROW = 2 * (21 * F8 + 3)
 """``states.csv`` frame per (sample, aircraft) row: 21 eight-byte columns (with the
 geodetic and feed-forward ones) and 3 bool columns, counted twice for the arrays it is
 built from."""
+ALL_PAIRS_MAX_AGENTS = 64
+"""Up to this many aircraft, ``pairs.csv`` and the pair metrics cover every pair; beyond,
+only the pairs that came near (``atm_dnf.run.summary``, which reads it from here)."""
+NEAR_PAIRS_PER_AGENT = 64
+"""Beyond :data:`ALL_PAIRS_MAX_AGENTS`, the pairs per aircraft and sample the estimate
+counts: the near pairs are not known before the run (the constant-density benchmark has
+about 26 neighbours within its 10-clearance reach), so a generous bound stands in."""
 PAIR_BYTES_PER_PAIR_SAMPLE = 3 * F8 + F8 + 1 + F8
 """``pairs.csv`` per pair and sample: the difference vectors, the distances, the
 both-active mask and the masked distances."""
@@ -103,6 +110,8 @@ def estimate_run_bytes(
     if jsbsim:
         per_agent += 2 * JSBSIM_BYTES_PER_AGENT_SAMPLE
     pairs = n_agents * (n_agents - 1) // 2
+    if n_agents > ALL_PAIRS_MAX_AGENTS:
+        pairs = min(pairs, n_agents * NEAR_PAIRS_PER_AGENT)
     total = samples * (LOG_BYTES_PER_SAMPLE + n_agents * per_agent)
     total += samples * pairs * PAIR_BYTES_PER_PAIR_SAMPLE
     if broadcast_hz is not None:
