@@ -174,3 +174,21 @@ def test_encoder_inverse_geodesy_matches_the_frame(scale_m):
     assert np.abs(lat - ref[0]).max() * metres_per_deg <= 2 * INVERSE_TOL_M
     assert np.abs(lon - ref[1]).max() * metres_per_deg <= 2 * INVERSE_TOL_M
     assert np.array_equal(h, ref[2])
+
+
+FLOAT32_REL = 1e-6  # ATTITUDE fields are float32 on the wire
+
+
+def test_attitude_rates_are_the_angle_rates_between_broadcasts():
+    """rollspeed/pitchspeed/yawspeed round-trip the backward difference of the sent angles
+    (azimuth wrapped across pi); 0 at a transmitter's first broadcast, never NaN."""
+    coder = Broadcaster([Identity.for_aircraft(1, "A1")], FRAME, ADSB_VEHICLE)
+    zero = np.zeros((1, 3))
+    first = np.array([[0.1, 0.05, 3.1]])
+    second = np.array([[0.2, 0.0, -3.1]])  # azimuth crosses pi: +0.083 rad, not -6.2
+    sent = [coder.encode(t, [0], zero, zero, att)[0] for t, att in ((1.0, first), (1.5, second))]
+    rates = [common.MAVLink(None).parse_buffer(d.data)[0] for d in sent]
+    assert (rates[0].rollspeed, rates[0].pitchspeed, rates[0].yawspeed) == (0.0, 0.0, 0.0)
+    expected = [0.1 / 0.5, -0.05 / 0.5, (2 * np.pi - 6.2) / 0.5]
+    got = [rates[1].rollspeed, rates[1].pitchspeed, rates[1].yawspeed]
+    np.testing.assert_allclose(got, expected, rtol=FLOAT32_REL, atol=1e-6)

@@ -20,8 +20,12 @@ What the messages carry:
   the scenario origin [mm], vx/vy/vz [cm/s, int16, NED so vz positive DOWN],
   heading [cdeg].
 * ATTITUDE (always): time_boot_ms, roll/pitch/yaw = the paper's (bank,
-  elevation, azimuth) of the body [rad, float32]; the rates are not
-  estimated and are sent as NaN.
+  elevation, azimuth) of the body [rad, float32]; rollspeed, pitchspeed,
+  yawspeed = the rates of those same angles [rad/s, float32], derived by
+  each transmitter's encoder as the backward difference between its
+  consecutive broadcasts (angle differences wrapped to (-pi, pi]; 0 at its
+  first broadcast). In the project's convention, as the angles are, not body
+  rates p, q, r; the flight models' own rates are not plumbed to the encoder.
 
 ``time_boot_ms`` is the simulated time since the start of the run: every
 aircraft "boots" at t = 0 (a common GNSS time base), so a receiver can age
@@ -212,6 +216,24 @@ class Broadcaster:
             SecureMAVLink(ident.system_id, COMPONENT_ID, key=key, sign_outgoing=key is not None)
             for ident in self.identities
         ]
+        # per transmitter: (t_s, (bank, elevation, azimuth)) of its previous broadcast
+        self._previous_attitude: dict[int, tuple[float, tuple[float, float, float]]] = {}
+
+    def attitude_rates(self, k: int, t_s: float, attitude: Sequence[float]) -> tuple[float, ...]:
+        """Rates of transmitter ``k``'s angles since its previous broadcast [rad/s], shape (3,).
+
+        Backward difference, each angle difference wrapped to (-pi, pi]; 0 at the first
+        broadcast (or a repeated time). Records this broadcast for the next one.
+        """
+        now = (float(attitude[0]), float(attitude[1]), float(attitude[2]))
+        previous = self._previous_attitude.get(k)
+        self._previous_attitude[k] = (t_s, now)
+        if previous is None or t_s <= previous[0]:
+            return (0.0, 0.0, 0.0)
+        dt = t_s - previous[0]
+        return tuple(
+            math.remainder(a - b, 2.0 * math.pi) / dt for a, b in zip(now, previous[1], strict=True)
+        )
 
     def encode(
         self,
@@ -268,7 +290,6 @@ class Broadcaster:
             hor_l, ver_l = hor_q.value.tolist(), ver_q.value.tolist()
         else:
             rel_l, vel_l = rel_q.value.tolist(), vel_q.value.tolist()
-        nan = float("nan")
         out: list[Datagram] = []
         for row, k in enumerate(index):
             link = self._links[k]
@@ -276,7 +297,8 @@ class Broadcaster:
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
             roll, pitch, yaw = att_l[row]
-            att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, nan, nan, nan)
+            p, q, r = self.attitude_rates(k, t_s, att_l[row])
+            att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, p, q, r)
             if self.message == ADSB_VEHICLE:
                 pos_msg: Any = common.MAVLink_adsb_vehicle_message(
                     ident.icao,
