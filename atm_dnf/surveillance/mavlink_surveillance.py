@@ -290,14 +290,7 @@ class MavlinkSurveillance(Surveillance):
         rows = self.receiver.track_rows(
             t_s, self._listening, dead_reckoning=s.dead_reckoning, max_age_s=s.max_age_s
         )
-        return TrackTable(
-            rows.position_m,
-            rows.orientation_rad,
-            rows.speed_mps,
-            self._radius_table.copy(),
-            rows.age_s,
-            rows.valid,
-        )
+        return rows.table(self._radius_table.copy())
 
     # --- transmit ---------------------------------------------------------------------
 

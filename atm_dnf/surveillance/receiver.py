@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -43,6 +44,7 @@ from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.surveillance.codec import Datagram, Report, StateUpdate, interpret, merge_reports
 from atm_dnf.surveillance.report_store import ReportStore
 from atm_dnf.surveillance.signing import REPLAY, Rejection, ReplayGuard, SecureMAVLink
+from atm_dnf.surveillance.tracks import TrackTable
 
 EventSink = Callable[[float, int, str, str], None]  # (t_s, receiver, kind, detail)
 GroupPlan = list[tuple[np.ndarray, int, StateUpdate]]  # (receivers, fleet slot, update)
@@ -106,6 +108,26 @@ class TrackRows:
     speed_mps: FloatArray
     age_s: FloatArray
     valid: BoolArray
+
+    def table(self, radius_m: FloatArray, columns: Any = slice(None)) -> TrackTable:
+        """These rows as the planner's TrackTable, keeping the sender slots ``columns``.
+
+        Parameters
+        ----------
+        radius_m : ndarray, shape (R, S') or (1, S')
+            Protected radius of each kept slot [m].
+        columns : slice or index array
+            The sender slots kept (all by default).
+        """
+        c = columns
+        return TrackTable(
+            self.position_m[:, c],
+            self.orientation_rad[:, c],
+            self.speed_mps[:, c],
+            radius_m,
+            self.age_s[:, c],
+            self.valid[:, c],
+        )
 
 
 class Receiver:

@@ -199,14 +199,7 @@ class WorkerLink(Surveillance):
             max_age_s=s.max_age_s,
         )
         c = self._columns
-        return TrackTable(
-            rows.position_m[:, c],
-            rows.orientation_rad[:, c],
-            rows.speed_mps[:, c],
-            self.radius_m[c][None, :],
-            rows.age_s[:, c],
-            rows.valid[:, c],
-        )
+        return rows.table(self.radius_m[c][None, :], c)
 
     def statistics(self) -> list[LinkStatistics]:
         rx = self.receiver
