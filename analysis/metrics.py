@@ -68,6 +68,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from atm_dnf.scenario.memory import ALL_PAIRS_MAX_AGENTS
+
 FT_M = 0.3048  # [m] per foot
 NM_M = 1852.0  # [m] per nautical mile
 
@@ -214,61 +216,104 @@ def _events(mask: np.ndarray) -> int:
     return int(mask[0]) + int(np.sum(mask[1:] & ~mask[:-1]))
 
 
+def pair_reach_clearances(
+    radius: np.ndarray, minima: Sequence[SeparationMinimum], reach_clearances: float
+) -> float:
+    """The reach, in clearances, within which :func:`evaluated_pairs` keeps a pair at scale.
+
+    ``reach_clearances`` clearances, or more where a minimum's cylinder reaches further:
+    a loss of a cylinder (H, V) at a log sample means a centre distance below
+    ``hypot(H, V)`` there, so the reach covers ``hypot(H, V)`` for the smallest
+    clearance ``2 min(r)``.
+    """
+    smallest = 2.0 * float(np.min(radius)) if radius.size else 0.0
+    reach = reach_clearances
+    for m in minima:
+        if m.horizontal_m is not None and m.vertical_m is not None and smallest > 0.0:
+            reach = max(reach, math.hypot(m.horizontal_m, m.vertical_m) / smallest)
+    return reach
+
+
+def evaluated_pairs(
+    trajectories: Trajectories,
+    radius_m: Mapping[str, float],
+    minima: Sequence[SeparationMinimum],
+    all_pairs_max_agents: int,
+) -> list[tuple[int, int]]:
+    """The agent index pairs ``(a, b)``, ``a < b``, that :func:`pair_metrics` evaluates, in order.
+
+    Every pair up to ``all_pairs_max_agents`` agents; beyond (airspace-sized traffic),
+    the pairs whose centres came within :func:`pair_reach_clearances` of each other at
+    a log sample while both were active (``pairs.csv``'s rule,
+    :func:`atm_dnf.run.summary.near_pair_samples`, with the reach widened to the
+    minima's cylinders), so every loss of separation at a log sample is among them.
+    """
+    n = len(trajectories.agents)
+    if n <= all_pairs_max_agents:
+        return [(a, b) for a in range(n) for b in range(a + 1, n)]
+    from atm_dnf.run.summary import PAIR_REACH_CLEARANCES, near_pair_samples
+
+    radius = np.array([float(radius_m[i]) for i in trajectories.agents])
+    reach = pair_reach_clearances(radius, minima, PAIR_REACH_CLEARANCES)
+    near = near_pair_samples(trajectories.position_m, trajectories.active, radius, reach)
+    unique = np.unique(np.stack([near.a, near.b], axis=1), axis=0)
+    return [(int(a), int(b)) for a, b in unique]
+
+
 def pair_metrics(
     trajectories: Trajectories,
     radius_m: Mapping[str, float],
     minima: Sequence[SeparationMinimum] = tuple(MINIMA.values()),
+    all_pairs_max_agents: int = ALL_PAIRS_MAX_AGENTS,
 ) -> pd.DataFrame:
-    """One row per pair of agents: separation minima and losses of separation.
+    """One row per evaluated pair of agents: separation minima and losses of separation.
 
     Columns: ``agent_a, agent_b, clearance_m, closest_approach_m, time_of_closest_approach_s,
     min_horizontal_m, min_vertical_m`` and, for every minimum ``<name>``,
-    ``los_<name>_count, los_<name>_duration_s, los_<name>_severity``.
+    ``los_<name>_count, los_<name>_duration_s, los_<name>_severity``. Every pair up
+    to ``all_pairs_max_agents`` agents, beyond only the near ones
+    (:func:`evaluated_pairs`).
     """
     rows = []
-    n = len(trajectories.agents)
     dt = trajectories.dt_s
     t = trajectories.t_s
-    for a in range(n):
-        for b in range(a + 1, n):
-            ida, idb = trajectories.agents[a], trajectories.agents[b]
-            clearance = float(radius_m[ida]) + float(radius_m[idb])
-            rel = trajectories.position_m[:, b] - trajectories.position_m[:, a]
-            ok = trajectories.active[:, a] & trajectories.active[:, b]
-            rel = np.where(ok[:, None], rel, 0.0)
-            d_min, k_min = _segment_min(rel, ok)
-            h_min, _ = _segment_min(rel[:, :2], ok)
-            v_min, _ = _segment_min(rel[:, 2:], ok)
-            if math.isfinite(k_min):
-                k0 = math.floor(k_min)
-                k1 = min(k0 + 1, len(t) - 1)
-                t_min = float(t[k0] + (k_min - k0) * (t[k1] - t[k0]))
+    for a, b in evaluated_pairs(trajectories, radius_m, minima, all_pairs_max_agents):
+        ida, idb = trajectories.agents[a], trajectories.agents[b]
+        clearance = float(radius_m[ida]) + float(radius_m[idb])
+        rel = trajectories.position_m[:, b] - trajectories.position_m[:, a]
+        ok = trajectories.active[:, a] & trajectories.active[:, b]
+        rel = np.where(ok[:, None], rel, 0.0)
+        d_min, k_min = _segment_min(rel, ok)
+        h_min, _ = _segment_min(rel[:, :2], ok)
+        v_min, _ = _segment_min(rel[:, 2:], ok)
+        if math.isfinite(k_min):
+            k0 = math.floor(k_min)
+            k1 = min(k0 + 1, len(t) - 1)
+            t_min = float(t[k0] + (k_min - k0) * (t[k1] - t[k0]))
+        else:
+            t_min = math.nan
+        row: dict[str, Any] = {
+            "agent_a": ida,
+            "agent_b": idb,
+            "clearance_m": clearance,
+            "closest_approach_m": d_min if math.isfinite(d_min) else math.nan,
+            "time_of_closest_approach_s": t_min,
+            "min_horizontal_m": h_min if math.isfinite(h_min) else math.nan,
+            "min_vertical_m": v_min if math.isfinite(v_min) else math.nan,
+        }
+        d3 = np.linalg.norm(rel, axis=-1)
+        dh = np.linalg.norm(rel[:, :2], axis=-1)
+        dv = np.abs(rel[:, 2])
+        for m in minima:
+            if m.horizontal_m is None or m.vertical_m is None:
+                intrusion = 1.0 - d3 / clearance
             else:
-                t_min = math.nan
-            row: dict[str, Any] = {
-                "agent_a": ida,
-                "agent_b": idb,
-                "clearance_m": clearance,
-                "closest_approach_m": d_min if math.isfinite(d_min) else math.nan,
-                "time_of_closest_approach_s": t_min,
-                "min_horizontal_m": h_min if math.isfinite(h_min) else math.nan,
-                "min_vertical_m": v_min if math.isfinite(v_min) else math.nan,
-            }
-            d3 = np.linalg.norm(rel, axis=-1)
-            dh = np.linalg.norm(rel[:, :2], axis=-1)
-            dv = np.abs(rel[:, 2])
-            for m in minima:
-                if m.horizontal_m is None or m.vertical_m is None:
-                    intrusion = 1.0 - d3 / clearance
-                else:
-                    intrusion = np.minimum(1.0 - dh / m.horizontal_m, 1.0 - dv / m.vertical_m)
-                loss = ok & (intrusion > 0.0)
-                row[f"los_{m.name}_count"] = _events(loss)
-                row[f"los_{m.name}_duration_s"] = float(np.sum(dt[loss]))
-                row[f"los_{m.name}_severity"] = (
-                    float(np.max(intrusion[loss])) if loss.any() else 0.0
-                )
-            rows.append(row)
+                intrusion = np.minimum(1.0 - dh / m.horizontal_m, 1.0 - dv / m.vertical_m)
+            loss = ok & (intrusion > 0.0)
+            row[f"los_{m.name}_count"] = _events(loss)
+            row[f"los_{m.name}_duration_s"] = float(np.sum(dt[loss]))
+            row[f"los_{m.name}_severity"] = float(np.max(intrusion[loss])) if loss.any() else 0.0
+        rows.append(row)
     return pd.DataFrame(rows)
 
 

@@ -238,3 +238,32 @@ def test_peak_rates_and_saturated_fraction() -> None:
     assert row["peak_omega_radps"] == pytest.approx(0.3, abs=1e-15)
     assert row["peak_u_mps"] == pytest.approx(2.0, abs=1e-15)
     assert row["saturated_fraction"] == pytest.approx(0.3, abs=1e-12)  # 3 of 10 periods
+
+
+def test_pair_metrics_at_scale_keep_every_pair_that_loses_a_minimum() -> None:
+    """Beyond all_pairs_max_agents only near pairs are evaluated; their rows equal the
+    all-pairs rows, and every pair with a loss of any minimum (here the ICAO cylinder,
+    whose reach exceeds 10 clearances of 1 m aircraft) is among them."""
+    rng = np.random.default_rng(7)
+    t = DT * np.arange(40)
+    positions = {}
+    for i in range(12):  # 12 aircraft flying +x, spread over 400 km: most pairs far apart
+        start = rng.uniform(-200e3, 200e3, size=3) * np.array([1.0, 1.0, 0.0])
+        positions[f"a{i}"] = start + np.outer(t, [200.0, 0.0, 0.0])
+    # one pair inside the ICAO cylinder but 4 km (2,000 clearances) apart
+    positions["near0"] = np.outer(t, [200.0, 0.0, 0.0])
+    positions["near1"] = positions["near0"] + np.array([4000.0, 0.0, 100.0])
+    trajectories = trajectories_from_states(_states(t, positions))
+    radius = dict.fromkeys(trajectories.agents, 1.0)
+    every = pair_metrics(trajectories, radius)
+    scaled = pair_metrics(trajectories, radius, all_pairs_max_agents=2)
+    assert len(every) == 14 * 13 // 2
+    assert 1 <= len(scaled) < len(every)
+    lost = every[(every["los_icao_count"] > 0) | (every["los_dnf_count"] > 0)]
+    key = ["agent_a", "agent_b"]
+    assert set(map(tuple, lost[key].to_numpy())) <= set(map(tuple, scaled[key].to_numpy()))
+    assert ("near0", "near1") in set(map(tuple, scaled[key].to_numpy()))
+    merged = scaled.merge(every, on=key, suffixes=("", "_all"))
+    assert len(merged) == len(scaled)
+    for column in scaled.columns.drop(key):
+        np.testing.assert_array_equal(merged[column], merged[f"{column}_all"])
