@@ -8,8 +8,9 @@ The public API, each name imported on first use so that ``import atm_dnf``
 
 ``load_scenario(path) -> Scenario``
     Read and validate a scenario TOML file (:func:`atm_dnf.scenario.loader.load_scenario`).
-``run_scenario(scenario, out_dir, *, plots=True) -> RunOutcome``
-    Fly it and write its run folder (:func:`atm_dnf.run.execute.execute_run`).
+``run_scenario(scenario, out_dir, *, plots=True, overwrite=False) -> RunOutcome``
+    Fly it and publish its run folder under ``atm-dnf run``'s folder rules: a folder
+    atm-dnf did not make is refused unless ``overwrite`` (:func:`atm_dnf.run.public.run_scenario`).
 ``read_run_folder(path) -> RunFolder``
     Read a run folder back (:func:`atm_dnf.run.reader.read_run_folder`).
 
@@ -30,7 +31,7 @@ from atm_dnf._version import __version__
 
 _PUBLIC = {
     "load_scenario": ("atm_dnf.scenario.loader", "load_scenario"),
-    "run_scenario": ("atm_dnf.run.execute", "execute_run"),
+    "run_scenario": ("atm_dnf.run.public", "run_scenario"),
     "read_run_folder": ("atm_dnf.run.reader", "read_run_folder"),
 }
 """Public name -> (module, attribute) that defines it (imported on first access)."""
@@ -38,7 +39,7 @@ _PUBLIC = {
 __all__ = ["__version__", "load_scenario", "read_run_folder", "run_scenario"]
 
 if TYPE_CHECKING:
-    from atm_dnf.run.execute import execute_run as run_scenario
+    from atm_dnf.run.public import run_scenario
     from atm_dnf.run.reader import read_run_folder
     from atm_dnf.scenario.loader import load_scenario
 

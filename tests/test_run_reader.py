@@ -72,11 +72,11 @@ def test_import_atm_dnf_is_light() -> None:
 
 
 def test_public_api_names_the_functions_of_their_modules() -> None:
-    from atm_dnf.run.execute import execute_run
+    from atm_dnf.run.public import run_scenario
     from atm_dnf.scenario.loader import load_scenario
 
     assert atm_dnf.load_scenario is load_scenario
-    assert atm_dnf.run_scenario is execute_run
+    assert atm_dnf.run_scenario is run_scenario
     assert atm_dnf.read_run_folder is read_run_folder
     assert {"load_scenario", "run_scenario", "read_run_folder"} <= set(dir(atm_dnf))
     with pytest.raises(AttributeError, match="no attribute 'run'"):
@@ -143,3 +143,26 @@ def test_a_run_result_is_plain_data() -> None:
     assert result.tlog is None and result.surveillance_details == {"kind": "ideal"}
     again = pickle.loads(pickle.dumps(result))
     assert np.array_equal(again.position_m, result.position_m)
+
+
+def test_run_scenario_keeps_a_folder_atm_dnf_did_not_make(tmp_path: Path) -> None:
+    """The public API follows ``atm-dnf run``'s folder rules: a non-empty foreign folder is
+    refused before anything is written (its file byte-identical), ``overwrite=True`` replaces
+    it, and an earlier run folder is replaced without it."""
+    from atm_dnf.errors import InputError
+
+    sc = atm_dnf.load_scenario(scenarios_dir() / "headon_2agents.toml")
+    sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, duration_s=0.5))
+    foreign = tmp_path / "notes"
+    foreign.mkdir()
+    (foreign / "thesis.txt").write_bytes(b"three years of work")
+    with pytest.raises(InputError, match="atm-dnf did not make it"):
+        atm_dnf.run_scenario(sc, foreign, plots=False)
+    assert sorted(p.name for p in foreign.iterdir()) == ["thesis.txt"]
+    assert (foreign / "thesis.txt").read_bytes() == b"three years of work"
+    first = atm_dnf.run_scenario(sc, tmp_path / "run", plots=False)
+    again = atm_dnf.run_scenario(sc, tmp_path / "run", plots=False)
+    assert first.status == again.status == "ok"
+    assert (again.out_dir / "states.csv").is_file()
+    replaced = atm_dnf.run_scenario(sc, foreign, plots=False, overwrite=True)
+    assert replaced.out_dir == foreign and not (foreign / "thesis.txt").exists()
