@@ -16,7 +16,7 @@ from atm_dnf.dynamics.kinematic import KinematicModel
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.scenario.model import BurstLoss, IntruderSpec, SurveillanceSettings
 from atm_dnf.state import Commands, FleetState
-from atm_dnf.surveillance.codec import position_quantisation_bound_m
+from atm_dnf.surveillance.codec import FleetBroadcast, position_quantisation_bound_m
 from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
 
 FRAME = LocalFrame(37.62, -122.38, 3000.0)
@@ -228,6 +228,38 @@ def test_decode_once_fan_out_equals_decoding_per_receiver():
     assert shared.drain_events() == per_rx.drain_events()
     st = shared.statistics()
     assert sum(x.dropped for x in st) > 0 and sum(x.rejected for x in st) > 0
+
+
+@pytest.mark.parametrize("message", ["ADSB_VEHICLE", "GLOBAL_POSITION_INT"])
+def test_fleet_broadcast_arrays_equal_decoding_per_receiver(message):
+    """Unsigned, unjittered broadcasts take the array path (one decode, one store update per
+    broadcast instant); tracks, counts and events equal every receiver decoding its own
+    copy, with losses, range limits, a departing aircraft and unsigned intruders."""
+    s = replace(
+        _threat_settings(signing=False),
+        message=message,
+        drop_prob=0.2,
+        latency_s=0.03,
+        position_noise_m=0.5,
+        range_m=70.0,
+    )
+    shared, per_rx = _surveillance(s), _surveillance(s, decode_per_receiver=True)
+    flights = zip(
+        _fly(shared, 300, active_until={2: 150}),
+        _fly(per_rx, 300, active_until={2: 150}),
+        strict=True,
+    )
+    for (_, _, a), (_, _, b) in flights:
+        for name in ("age_s", "valid"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        for name in ("position_m", "orientation_rad", "speed_mps"):
+            np.testing.assert_allclose(
+                getattr(a, name), getattr(b, name), rtol=0, atol=BATCH_ROUNDING
+            )
+    assert shared.statistics() == per_rx.statistics()
+    assert shared.drain_events() == per_rx.drain_events()
+    datagrams = shared.broadcaster.encode(9.0, range(N), START, np.ones((N, 3)), np.zeros((N, 3)))
+    assert isinstance(shared.receiver.decode_fleet(datagrams), FleetBroadcast)
 
 
 def test_packet_accounting_is_complete():

@@ -427,22 +427,33 @@ def interpret(
     return [[r for r in batch if r is not None] for batch in slots], rejections
 
 
-def _position_reports(
-    adsb: list[tuple[int, int, Any]], gpi: list[tuple[int, int, Any]], frame: LocalFrame
-) -> list[Report | None]:
-    """Reports of the ADSB_VEHICLE then GLOBAL_POSITION_INT messages (None = malformed)."""
+@dataclass(frozen=True)
+class _PositionFields:
+    """Decoded position messages as arrays (ADSB_VEHICLE rows first), M = rows.
+
+    ``ok`` (M,) bool: physically possible and flagged valid; ``position_m``,
+    ``velocity_mps`` (M, 3) NED; ``t_gpi_s`` (G,) measurement times of the
+    GLOBAL_POSITION_INT rows [s].
+    """
+
+    ok: np.ndarray
+    position_m: FloatArray
+    velocity_mps: FloatArray
+    t_gpi_s: FloatArray
+
+
+def _position_fields(adsb: Sequence[Any], gpi: Sequence[Any], frame: LocalFrame) -> _PositionFields:
+    """Field arrays of ADSB_VEHICLE then GLOBAL_POSITION_INT messages (vectorised)."""
     n_a, n_g = len(adsb), len(gpi)
-    if n_a + n_g == 0:
-        return []
     a = np.array(
         [
             (m.lat, m.lon, m.altitude, m.heading, m.hor_velocity, m.ver_velocity, m.flags)
-            for _, _, m in adsb
+            for m in adsb
         ],
         dtype=np.int64,
     ).reshape(n_a, 7)
     g = np.array(
-        [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for _, _, m in gpi],
+        [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for m in gpi],
         dtype=np.int64,
     ).reshape(n_g, 8)
     lat = np.concatenate([a[:, 0], g[:, 0]])
@@ -468,10 +479,20 @@ def _position_reports(
     vel[n_a:, 0] = fields.cmps_to_mps(g[:, 4])
     vel[n_a:, 1] = fields.cmps_to_mps(g[:, 5])
     vel[n_a:, 2] = fields.gpi_vz_to_down(g[:, 6])
-    t_g = fields.ms_to_s(g[:, 7])
+    return _PositionFields(ok, ned, vel, fields.ms_to_s(g[:, 7]))
+
+
+def _position_reports(
+    adsb: list[tuple[int, int, Any]], gpi: list[tuple[int, int, Any]], frame: LocalFrame
+) -> list[Report | None]:
+    """Reports of the ADSB_VEHICLE then GLOBAL_POSITION_INT messages (None = malformed)."""
+    n_a, n_g = len(adsb), len(gpi)
+    if n_a + n_g == 0:
+        return []
+    pf = _position_fields([m for _, _, m in adsb], [m for _, _, m in gpi], frame)
     out: list[Report | None] = []
     for k, (_, _, msg) in enumerate([*adsb, *gpi]):
-        if not ok[k]:
+        if not pf.ok[k]:
             out.append(None)
             continue
         is_adsb = k < n_a
@@ -481,13 +502,101 @@ def _position_reports(
                 msg.get_srcComponent(),
                 msg.get_type(),
                 _signature_of(msg),
-                t_meas_s=None if is_adsb else float(t_g[k - n_a]),
-                position_m=ned[k],
-                velocity_mps=vel[k],
+                t_meas_s=None if is_adsb else float(pf.t_gpi_s[k - n_a]),
+                position_m=pf.position_m[k],
+                velocity_mps=pf.velocity_mps[k],
                 icao=int(msg.ICAO_address) if is_adsb else None,
             )
         )
     return out
+
+
+@dataclass(frozen=True)
+class FleetBroadcast:
+    """One broadcast instant of M fleet transmitters, decoded as arrays.
+
+    What :func:`interpret` and :func:`merge_reports` make of datagrams that
+    are each exactly an ATTITUDE and a position message of one system id, all
+    well formed, as arrays (the same numbers): the fast path of the fleet's
+    ordinary broadcasts.
+
+    Attributes
+    ----------
+    system_id : ndarray of int, shape (M,)
+    icao : ndarray of int, shape (M,)
+        ICAO address of ADSB_VEHICLE, -1 for GLOBAL_POSITION_INT.
+    t_position_s, t_attitude_s : ndarray, shape (M,)
+        Measurement times [s] (ADSB_VEHICLE takes the ATTITUDE's).
+    position_m, velocity_mps : ndarray, shape (M, 3)
+        NED [m], [m/s].
+    attitude_rad : ndarray, shape (M, 3)
+        (bank, elevation, azimuth) [rad].
+    """
+
+    system_id: np.ndarray
+    icao: np.ndarray
+    t_position_s: FloatArray
+    position_m: FloatArray
+    velocity_mps: FloatArray
+    t_attitude_s: FloatArray
+    attitude_rad: FloatArray
+
+    REPORTS_PER_DATAGRAM = 2
+
+
+def interpret_fleet(batches: Sequence[Sequence[Any]], frame: LocalFrame) -> FleetBroadcast | None:
+    """:func:`interpret` + :func:`merge_reports` of plain fleet datagrams, as arrays.
+
+    Returns None unless every batch is [ATTITUDE, position message] of one
+    system id, every message of one position type, and nothing would be
+    rejected as malformed; the caller then takes the general path.
+    """
+    m = len(batches)
+    if m == 0:
+        return None
+    att_rows: list[tuple[float, float, float]] = []
+    t_att: list[int] = []
+    sysids: list[int] = []
+    positions: list[Any] = []
+    kind: str | None = None
+    for batch in batches:
+        if len(batch) != 2:
+            return None
+        att, pos = batch
+        if att.get_type() != ATTITUDE:
+            return None
+        sysid = att.get_srcSystem()
+        if pos.get_srcSystem() != sysid:
+            return None
+        if kind is None:
+            kind = pos.get_type()
+            if kind not in POSITION_MESSAGES:
+                return None
+        elif pos.get_type() != kind:
+            return None
+        angles = (att.roll, att.pitch, att.yaw)
+        if not all(math.isfinite(a) and abs(a) <= MAX_ABS_ANGLE_RAD for a in angles):
+            return None
+        att_rows.append(angles)
+        t_att.append(att.time_boot_ms)
+        sysids.append(sysid)
+        positions.append(pos)
+    is_adsb = kind == ADSB_VEHICLE
+    pf = _position_fields(positions if is_adsb else [], [] if is_adsb else positions, frame)
+    if not pf.ok.all():
+        return None
+    t_attitude = np.array(t_att, dtype=np.int64) / fields.MS_PER_S
+    return FleetBroadcast(
+        system_id=np.array(sysids, dtype=np.int64),
+        icao=np.array([p.ICAO_address for p in positions], dtype=np.int64)
+        if is_adsb
+        else np.full(m, -1, dtype=np.int64),
+        t_position_s=t_attitude if is_adsb else pf.t_gpi_s,
+        position_m=pf.position_m,
+        velocity_mps=pf.velocity_mps,
+        t_attitude_s=t_attitude,
+        attitude_rad=np.array(att_rows, dtype=float),
+    )
 
 
 @dataclass(frozen=True)

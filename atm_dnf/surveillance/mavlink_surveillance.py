@@ -54,11 +54,12 @@ from atm_dnf.surveillance.codec import (
     POSITION_MESSAGES,
     Broadcaster,
     Datagram,
+    FleetBroadcast,
     Identity,
     StateUpdate,
     position_quantisation_bound_m,
 )
-from atm_dnf.surveillance.heartbeat import HEARTBEAT_HZ, HeartbeatBeacon, heartbeat_due
+from atm_dnf.surveillance.heartbeat import HEARTBEAT_HZ, HeartbeatBeacon
 from atm_dnf.surveillance.intruders import Intruder
 from atm_dnf.surveillance.receiver import Decoded, Receiver
 from atm_dnf.surveillance.report_store import ReportStore
@@ -84,6 +85,14 @@ class _Transmission:
     @property
     def n_packets(self) -> int:
         return self.decoded.n_packets
+
+
+@dataclass
+class _FleetCopies:
+    """The copies of one fleet broadcast instant that arrive together, decoded once."""
+
+    fleet: FleetBroadcast
+    to: BoolArray  # (M, N): [m, i] receiver i gets the m-th datagram
 
 
 @dataclass
@@ -161,6 +170,7 @@ class MavlinkSurveillance(Surveillance):
         self.frame = frame
         self.physics_hz = int(physics_hz)
         self.period_ticks = round(period)
+        self._heartbeat_every = self.physics_hz // HEARTBEAT_HZ  # ticks between heartbeats
         self.seed = int(seed)
         self.link_mask = None if link_mask is None else np.asarray(link_mask, dtype=bool).copy()
         self.decode_per_receiver = decode_per_receiver
@@ -247,7 +257,7 @@ class MavlinkSurveillance(Surveillance):
             slot_name=self._slot_name,
             decode_per_receiver=self.decode_per_receiver,
         )
-        self._queue: list[tuple[float, int, tuple[int, ...], _Transmission]] = []
+        self._queue: list[tuple[float, int, tuple[int, ...], _Transmission | _FleetCopies]] = []
         self._seq = itertools.count()
         self._sent = np.zeros(n, dtype=np.int64)  # packets broadcast by each aircraft
         self._dropped = np.zeros(n, dtype=np.int64)  # packets lost on the way to each receiver
@@ -272,7 +282,7 @@ class MavlinkSurveillance(Surveillance):
         if tick != self._last_tick:
             self._last_tick = tick
             self._listening = truth.active.copy()
-            if heartbeat_due(tick, self.physics_hz):
+            if tick % self._heartbeat_every == 0:
                 self.traffic.record(
                     t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist())
                 )
@@ -308,25 +318,36 @@ class MavlinkSurveillance(Surveillance):
             truth.velocity_mps[senders] + vel_err[senders],
             truth.orientation_rad[senders],
         )
-        transmissions = [_Transmission(d, None) for d in self.receiver.decode(datagrams)]
+        no_jitter = self.settings.jitter_s == 0.0
+        # The same copies arrive together when nothing jitters: one queue entry for all.
+        decoded = self.receiver.decode_fleet(datagrams) if no_jitter else None
         code = fate.code
         lost = (code == LOST) | (code == OUT_OF_RANGE) | (code == BLOCKED)  # (N, N)
         n_packets = np.zeros(len(code), dtype=np.int64)
-        n_packets[senders] = [tx.n_packets for tx in transmissions]
+        n_packets[senders] = [len(d.packets) for d in datagrams]
         self._dropped += n_packets @ lost
-        delivered = (code == DELIVERED).tolist()
-        delay_rows = fate.delay_s.tolist()
-        no_jitter = self.settings.jitter_s == 0.0
-        for j, tx in zip(senders.tolist(), transmissions, strict=True):
-            self.traffic.record(t_s, tx.datagram.packets)
-            self._sent[j] += tx.n_packets
-            if tx.datagram.saturated:
+        self._sent += n_packets
+        for j, d in zip(senders.tolist(), datagrams, strict=True):
+            self.traffic.record(t_s, d.packets)
+            if d.saturated:
                 self._counters.saturated_broadcasts += 1
                 if j not in self._saturation_seen:
                     self._saturation_seen.add(j)
                     self._event(
                         t_s, j, "field_saturated", "a field of its broadcast hit its range limit"
                     )
+        if isinstance(decoded, FleetBroadcast):
+            to_mask = code[senders] == DELIVERED  # (M, N)
+            if to_mask.any():
+                arrival = t_s + float(fate.delay_s[senders][to_mask][0])
+                self._push(arrival, (), _FleetCopies(decoded, to_mask))
+            return
+        if decoded is None:
+            decoded = self.receiver.decode(datagrams)
+        transmissions = [_Transmission(d, None) for d in decoded]
+        delivered = (code == DELIVERED).tolist()
+        delay_rows = fate.delay_s.tolist()
+        for j, tx in zip(senders.tolist(), transmissions, strict=True):
             to = [i for i, ok in enumerate(delivered[j]) if ok]
             if not to:
                 continue
@@ -349,7 +370,9 @@ class MavlinkSurveillance(Surveillance):
         if listening:
             self._push(t_s + self.channel.intruder_delay_s(), listening, tx)
 
-    def _push(self, arrival_s: float, receivers: tuple[int, ...], tx: _Transmission) -> None:
+    def _push(
+        self, arrival_s: float, receivers: tuple[int, ...], tx: _Transmission | _FleetCopies
+    ) -> None:
         heapq.heappush(self._queue, (arrival_s, next(self._seq), receivers, tx))
 
     # --- receive ----------------------------------------------------------------------
@@ -362,10 +385,16 @@ class MavlinkSurveillance(Surveillance):
         there); everything else is handled copy by copy, after a flush.
         """
         q = self._queue
+        if not q or q[0][0] > t_s + ARRIVAL_EPS_S:  # most ticks: nothing has arrived
+            return
         batch: list[tuple[np.ndarray, int, StateUpdate]] = []
         senders: set[int] = set()
         while q and q[0][0] <= t_s + ARRIVAL_EPS_S:
             _, _, receivers, tx = heapq.heappop(q)
+            if isinstance(tx, _FleetCopies):
+                self._flush(batch, senders)
+                self.receiver.receive_fleet(tx.fleet, tx.to & self._listening[None, :])
+                continue
             listening = [r for r in receivers if self._listening[r]]
             if not listening:
                 continue

@@ -41,7 +41,15 @@ import numpy as np
 
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.state import BoolArray, FloatArray
-from atm_dnf.surveillance.codec import Datagram, Report, StateUpdate, interpret, merge_reports
+from atm_dnf.surveillance.codec import (
+    Datagram,
+    FleetBroadcast,
+    Report,
+    StateUpdate,
+    interpret,
+    interpret_fleet,
+    merge_reports,
+)
 from atm_dnf.surveillance.report_store import ReportStore
 from atm_dnf.surveillance.signing import REPLAY, Rejection, ReplayGuard, SecureMAVLink
 from atm_dnf.surveillance.tracks import TrackTable
@@ -196,6 +204,52 @@ class Receiver:
             parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
         reports, bad = interpret([p[0] for p in parsed], self.frame)
         return [Decoded(d, reports[k], parsed[k][1] + bad[k]) for k, d in enumerate(datagrams)]
+
+    def decode_fleet(self, datagrams: Sequence[Datagram]) -> FleetBroadcast | list[Decoded]:
+        """:meth:`decode` of one fleet broadcast instant, as arrays where that is exact.
+
+        Returns a :class:`~atm_dnf.surveillance.codec.FleetBroadcast` when no key is
+        set (no replay rule to apply per receiver), every packet verifies and every
+        datagram is a plain ATTITUDE + position message of its sender (each receiver
+        would then store exactly these values); otherwise the :class:`Decoded`
+        datagrams of the general path.
+        """
+        if self.decode_per_receiver or self.key is not None:
+            return self.decode(datagrams)
+        parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
+        messages = [p[0] for p in parsed]
+        if not any(p[1] for p in parsed):
+            fleet = interpret_fleet(messages, self.frame)
+            if fleet is not None and self._plain_fleet(fleet, datagrams):
+                return fleet
+        reports, bad = interpret(messages, self.frame)
+        return [Decoded(d, reports[k], parsed[k][1] + bad[k]) for k, d in enumerate(datagrams)]
+
+    def _plain_fleet(self, fleet: FleetBroadcast, datagrams: Sequence[Datagram]) -> bool:
+        """Every datagram says what its own fleet sender is (system id and ICAO address)."""
+        store = self.store
+        for sysid, icao, d in zip(
+            fleet.system_id.tolist(), fleet.icao.tolist(), datagrams, strict=True
+        ):
+            if sysid != d.system_id or store.fleet_slot(sysid) is None:
+                return False
+            if icao >= 0 and icao != store.expected_icao(sysid):
+                return False
+        return True
+
+    def receive_fleet(self, fleet: FleetBroadcast, to: BoolArray) -> None:
+        """Every receiver takes its copies of a plain fleet broadcast at once.
+
+        Parameters
+        ----------
+        fleet : FleetBroadcast
+            M datagrams (from :meth:`decode_fleet`).
+        to : ndarray of bool, shape (M, R)
+            ``[m, r]``: receiver r gets datagram m (never its own).
+        """
+        self.delivered += FleetBroadcast.REPORTS_PER_DATAGRAM * to.sum(axis=0)
+        slots = np.array([self.store.fleet_slot(s) for s in fleet.system_id.tolist()])
+        self.store.apply_fleet_arrays(slots, fleet, to)
 
     def decode_bytes(self, data: bytes) -> Decoded:
         """:meth:`decode` of raw bytes (one datagram off the air; never raises)."""

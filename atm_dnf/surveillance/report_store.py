@@ -31,7 +31,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
-from atm_dnf.surveillance.codec import StateUpdate
+from atm_dnf.surveillance.codec import FleetBroadcast, StateUpdate
 from atm_dnf.surveillance.fields import icao_address
 
 # Rejection reasons decided by the store
@@ -207,6 +207,41 @@ class ReportStore:
             self.has_attitude[rr, kk] = True
             self.t_attitude_s[rr, kk] = t_a[newer]
             self.attitude_rad[rr, kk] = att[newer]
+
+    def apply_fleet_arrays(self, slots: np.ndarray, fleet: FleetBroadcast, to: BoolArray) -> None:
+        """:meth:`apply_fleet_batch` of a decoded fleet broadcast, as arrays.
+
+        Parameters
+        ----------
+        slots : ndarray of int, shape (M,)
+            Fleet slot of each datagram's sender.
+        fleet : FleetBroadcast
+            What the M datagrams say.
+        to : ndarray of bool, shape (M, R)
+            ``[m, r]``: receiver r stores datagram m (never the sender itself;
+            each (receiver, slot) at most once).
+        """
+        m, r = np.nonzero(to)
+        if m.size == 0:
+            return
+        k = slots[m]
+        t_p = fleet.t_position_s[m]
+        newer = t_p >= self.t_position_s[r, k]
+        if newer.any():
+            self.version += 1
+            rr, kk, mm = r[newer], k[newer], m[newer]
+            self.has_position[rr, kk] = True
+            self.t_position_s[rr, kk] = t_p[newer]
+            self.position_m[rr, kk] = fleet.position_m[mm]
+            self.velocity_mps[rr, kk] = fleet.velocity_mps[mm]
+        t_a = fleet.t_attitude_s[m]
+        newer = t_a >= self.t_attitude_s[r, k]
+        if newer.any():
+            self.version += 1
+            rr, kk, mm = r[newer], k[newer], m[newer]
+            self.has_attitude[rr, kk] = True
+            self.t_attitude_s[rr, kk] = t_a[newer]
+            self.attitude_rad[rr, kk] = fleet.attitude_rad[mm]
 
     def fleet_slot(self, system_id: int) -> int | None:
         """Slot of a fleet system id (None if not in the fleet)."""
