@@ -192,3 +192,17 @@ def test_attitude_rates_are_the_angle_rates_between_broadcasts():
     expected = [0.1 / 0.5, -0.05 / 0.5, (2 * np.pi - 6.2) / 0.5]
     got = [rates[1].rollspeed, rates[1].pitchspeed, rates[1].yawspeed]
     np.testing.assert_allclose(got, expected, rtol=FLOAT32_REL, atol=1e-6)
+
+
+@pytest.mark.parametrize("scale_m", [1.0, 3_000.0, 300_000.0])
+def test_ned_map_is_the_frames_map_bit_for_bit(scale_m):
+    """NedMap (constants computed once) gives exactly the bits of LocalFrame.geodetic_to_ned,
+    so encoded fields and decoded positions do not depend on which one is used."""
+    from atm_dnf.surveillance.codec import NedMap
+
+    rng = np.random.default_rng(11)
+    ned = rng.normal(0.0, 1.0, (N, 3)) * np.array([scale_m, scale_m, min(scale_m, 3000.0)])
+    lat, lon, h = FRAME.ned_to_geodetic(ned)
+    assert np.array_equal(
+        NedMap(FRAME).geodetic_to_ned(lat, lon, h), FRAME.geodetic_to_ned(lat, lon, h)
+    )

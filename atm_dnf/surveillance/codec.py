@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common
 
-from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame
+from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame, geodetic_to_ecef
 from atm_dnf.state import FloatArray
 from atm_dnf.surveillance import fields
 from atm_dnf.surveillance.signing import (
@@ -99,8 +99,38 @@ INVERSE_TOL_M = 1e-6  # [m] residual of the inverse: far below the 5.5 mm half-L
 INVERSE_MAX_STEPS = 8
 
 
+class NedMap:
+    """:meth:`LocalFrame.geodetic_to_ned` with the frame's rotation and origin computed once.
+
+    The same operations on the same values as the frame's own method (so the
+    same bits, tested), without recomputing the ECEF origin and the rotation at
+    every call: the encoder calls it three times per broadcast, the decoder once.
+
+    Parameters
+    ----------
+    frame : LocalFrame
+        Scenario NED frame.
+    """
+
+    def __init__(self, frame: LocalFrame) -> None:
+        self.frame = frame
+        self.h0_m = frame.h0_m
+        self._rotation_t = frame._rotation().T
+        self._origin = frame._origin_ecef()
+
+    def geodetic_to_ned(
+        self, lat_deg: FloatArray, lon_deg: FloatArray, h_m: FloatArray
+    ) -> FloatArray:
+        """Geodetic [deg, deg, m], shape (M,) each -> local NED [m], shape (M, 3)."""
+        h = np.asarray(h_m, dtype=float)
+        ecef = geodetic_to_ecef(lat_deg, lon_deg, np.zeros_like(h))
+        ned: FloatArray = (ecef - self._origin) @ self._rotation_t
+        ned[..., 2] = -(h - self.h0_m)
+        return ned
+
+
 def ned_to_geodetic(
-    frame: LocalFrame, ned_m: FloatArray
+    frame: LocalFrame, ned_m: FloatArray, to_ned: NedMap | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Inverse of ``frame.geodetic_to_ned`` (the decoder's map) to ``INVERSE_TOL_M``.
 
@@ -115,11 +145,14 @@ def ned_to_geodetic(
     ----------
     ned_m : ndarray, shape (M, 3)
         NED positions [m].
+    to_ned : NedMap, optional
+        The forward map of ``frame`` with its constants (built if not given).
 
     Returns
     -------
     lat_deg, lon_deg, h_m : ndarray, shape (M,)
     """
+    forward = (to_ned or NedMap(frame)).geodetic_to_ned
     ned = np.asarray(ned_m, dtype=float)
     h = frame.h0_m - ned[:, 2]
     lat = np.full(len(ned), frame.lat0_deg)
@@ -132,7 +165,7 @@ def ned_to_geodetic(
         prime_cos = WGS84_A_M / w * np.cos(np.radians(lat))  # [m / rad of longitude]
         lat = lat + np.degrees(res[:, 0] / meridian)
         lon = lon + np.degrees(res[:, 1] / prime_cos)
-        res = ned[:, :2] - frame.geodetic_to_ned(lat, lon, h)[:, :2]
+        res = ned[:, :2] - forward(lat, lon, h)[:, :2]
         if np.all(np.abs(res) < INVERSE_TOL_M):
             return lat, lon, h
     return frame.ned_to_geodetic(ned)
@@ -212,6 +245,7 @@ class Broadcaster:
         self.message = message
         self.epoch_unix_s = epoch_unix_s
         self.timestamp_offset_s = timestamp_offset_s
+        self._to_ned = NedMap(frame)
         self._links = [
             SecureMAVLink(ident.system_id, COMPONENT_ID, key=key, sign_outgoing=key is not None)
             for ident in self.identities
@@ -261,7 +295,8 @@ class Broadcaster:
         m = len(index)
         if m == 0:
             return []
-        lat, lon, alt = ned_to_geodetic(self.frame, np.asarray(position_m, dtype=float))
+        pos = np.asarray(position_m, dtype=float)
+        lat, lon, alt = ned_to_geodetic(self.frame, pos, self._to_ned)
         lat_q = fields.lat_to_dege7(lat)
         lon_q = fields.lon_to_dege7(lon)
         alt_q = fields.m_to_mm(alt)
@@ -271,44 +306,63 @@ class Broadcaster:
         ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
         sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
         if self.message == ADSB_VEHICLE:
-            hor_q = fields.speed_to_cmps_u16(np.hypot(v[:, 0], v[:, 1]))
+            ground_speed = np.hypot(v[:, 0], v[:, 1])
+            hor_q = fields.speed_to_cmps_u16(ground_speed)
             ver_q = fields.adsb_ver_velocity(v[:, 2])
-            course = np.where(
-                np.hypot(v[:, 0], v[:, 1]) > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2]
-            )
+            course = np.where(ground_speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
             hdg = fields.azimuth_to_cdeg(course)
             sat = sat | hor_q.saturated | ver_q.saturated
+            # the fields of each row in the order of MAVLink_adsb_vehicle_message's
+            # arguments after ICAO_address (plain Python ints: numpy scalars pack slowly)
+            position_rows = zip(
+                lat_q.value.tolist(),
+                lon_q.value.tolist(),
+                alt_q.value.tolist(),
+                hdg.tolist(),
+                hor_q.value.tolist(),
+                ver_q.value.tolist(),
+                strict=True,
+            )
         else:
             vel_q = fields.velocity_to_cmps_i16(v)
-            rel_q = fields.m_to_mm(-np.asarray(position_m, dtype=float)[:, 2])
+            rel_q = fields.m_to_mm(-pos[:, 2])
             hdg = fields.azimuth_to_cdeg(att[:, 2])
             sat = sat | np.any(vel_q.saturated, axis=1) | rel_q.saturated
-        # plain Python ints and floats for pymavlink (numpy scalars are slow to pack)
-        lat_l, lon_l, alt_l = lat_q.value.tolist(), lon_q.value.tolist(), alt_q.value.tolist()
-        hdg_l, att_l, sat_l = hdg.tolist(), att.tolist(), sat.tolist()
-        if self.message == ADSB_VEHICLE:
-            hor_l, ver_l = hor_q.value.tolist(), ver_q.value.tolist()
-        else:
-            rel_l, vel_l = rel_q.value.tolist(), vel_q.value.tolist()
+            position_rows = zip(
+                lat_q.value.tolist(),
+                lon_q.value.tolist(),
+                alt_q.value.tolist(),
+                rel_q.value.tolist(),
+                *vel_q.value.T.tolist(),
+                hdg.tolist(),
+                strict=True,
+            )
+        adsb = self.message == ADSB_VEHICLE
+        attitude_msg = common.MAVLink_attitude_message
+        adsb_msg = common.MAVLink_adsb_vehicle_message
+        gpi_msg = common.MAVLink_global_position_int_message
         out: list[Datagram] = []
-        for row, k in enumerate(index):
+        for k, angles, fields_row, saturated in zip(
+            index, att.tolist(), position_rows, sat.tolist(), strict=True
+        ):
             link = self._links[k]
             ident = self.identities[k]
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
-            roll, pitch, yaw = att_l[row]
-            p, q, r = self.attitude_rates(k, t_s, att_l[row])
-            att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, p, q, r)
-            if self.message == ADSB_VEHICLE:
-                pos_msg: Any = common.MAVLink_adsb_vehicle_message(
+            roll, pitch, yaw = angles
+            p, q, r = self.attitude_rates(k, t_s, angles)
+            att_msg = attitude_msg(t_ms, roll, pitch, yaw, p, q, r)
+            if adsb:
+                la, lo, al, hd, hor, ver = fields_row
+                pos_msg: Any = adsb_msg(
                     ident.icao,
-                    lat_l[row],
-                    lon_l[row],
+                    la,
+                    lo,
                     common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-                    alt_l[row],
-                    hdg_l[row],
-                    hor_l[row],
-                    ver_l[row],
+                    al,
+                    hd,
+                    hor,
+                    ver,
                     ident.callsign,
                     common.ADSB_EMITTER_TYPE_UAV,
                     0,
@@ -316,12 +370,9 @@ class Broadcaster:
                     0,
                 )
             else:
-                vx, vy, vz = vel_l[row]
-                pos_msg = common.MAVLink_global_position_int_message(
-                    t_ms, lat_l[row], lon_l[row], alt_l[row], rel_l[row], vx, vy, vz, hdg_l[row]
-                )
+                pos_msg = gpi_msg(t_ms, *fields_row)
             out.append(
-                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), sat_l[row])
+                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), saturated)
             )
         return out
 
@@ -368,7 +419,7 @@ def _signature_of(msg: Any) -> tuple[tuple[int, int, int], int] | None:
 
 
 def interpret(
-    batches: Sequence[Sequence[Any]], frame: LocalFrame
+    batches: Sequence[Sequence[Any]], frame: LocalFrame | NedMap
 ) -> tuple[list[list[Report]], list[list[Rejection]]]:
     """Turn accepted pymavlink messages into Reports (vectorised over all of them).
 
@@ -376,8 +427,8 @@ def interpret(
     ----------
     batches : sequence of sequences of pymavlink messages
         Usually one batch per datagram.
-    frame : LocalFrame
-        Scenario NED frame.
+    frame : LocalFrame or NedMap
+        Scenario NED frame (or its map with the constants computed once).
 
     Returns
     -------
@@ -442,7 +493,9 @@ class _PositionFields:
     t_gpi_s: FloatArray
 
 
-def _position_fields(adsb: Sequence[Any], gpi: Sequence[Any], frame: LocalFrame) -> _PositionFields:
+def _position_fields(
+    adsb: Sequence[Any], gpi: Sequence[Any], frame: LocalFrame | NedMap
+) -> _PositionFields:
     """Field arrays of ADSB_VEHICLE then GLOBAL_POSITION_INT messages (vectorised)."""
     n_a, n_g = len(adsb), len(gpi)
     a = np.array(
@@ -483,7 +536,7 @@ def _position_fields(adsb: Sequence[Any], gpi: Sequence[Any], frame: LocalFrame)
 
 
 def _position_reports(
-    adsb: list[tuple[int, int, Any]], gpi: list[tuple[int, int, Any]], frame: LocalFrame
+    adsb: list[tuple[int, int, Any]], gpi: list[tuple[int, int, Any]], frame: LocalFrame | NedMap
 ) -> list[Report | None]:
     """Reports of the ADSB_VEHICLE then GLOBAL_POSITION_INT messages (None = malformed)."""
     n_a, n_g = len(adsb), len(gpi)
@@ -544,7 +597,9 @@ class FleetBroadcast:
     REPORTS_PER_DATAGRAM = 2
 
 
-def interpret_fleet(batches: Sequence[Sequence[Any]], frame: LocalFrame) -> FleetBroadcast | None:
+def interpret_fleet(
+    batches: Sequence[Sequence[Any]], frame: LocalFrame | NedMap
+) -> FleetBroadcast | None:
     """:func:`interpret` + :func:`merge_reports` of plain fleet datagrams, as arrays.
 
     Returns None unless every batch is [ATTITUDE, position message] of one

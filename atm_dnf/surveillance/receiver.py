@@ -44,6 +44,7 @@ from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.surveillance.codec import (
     Datagram,
     FleetBroadcast,
+    NedMap,
     Report,
     StateUpdate,
     interpret,
@@ -170,6 +171,7 @@ class Receiver:
         r = store.n_receivers
         self.store = store
         self.frame = frame
+        self._to_ned = NedMap(frame)  # the frame's map with its constants computed once
         self.key = key
         self.on_event = on_event
         self.slot_name = slot_name
@@ -202,7 +204,7 @@ class Receiver:
             parsed = [self._verifier.parse_datagram(d.data) for d in datagrams]
         else:
             parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
-        reports, bad = interpret([p[0] for p in parsed], self.frame)
+        reports, bad = interpret([p[0] for p in parsed], self._to_ned)
         return [Decoded(d, reports[k], parsed[k][1] + bad[k]) for k, d in enumerate(datagrams)]
 
     def decode_fleet(self, datagrams: Sequence[Datagram]) -> FleetBroadcast | list[Decoded]:
@@ -219,10 +221,10 @@ class Receiver:
         parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
         messages = [p[0] for p in parsed]
         if not any(p[1] for p in parsed):
-            fleet = interpret_fleet(messages, self.frame)
+            fleet = interpret_fleet(messages, self._to_ned)
             if fleet is not None and self._plain_fleet(fleet, datagrams):
                 return fleet
-        reports, bad = interpret(messages, self.frame)
+        reports, bad = interpret(messages, self._to_ned)
         return [Decoded(d, reports[k], parsed[k][1] + bad[k]) for k, d in enumerate(datagrams)]
 
     def _plain_fleet(self, fleet: FleetBroadcast, datagrams: Sequence[Datagram]) -> bool:
@@ -262,7 +264,7 @@ class Receiver:
         every packet it refuses."""
         if self.decode_per_receiver:
             messages, rejections = self._decoders[r].parse_datagram(decoded.datagram.data)
-            reports_b, bad = interpret([messages], self.frame)
+            reports_b, bad = interpret([messages], self._to_ned)
             return reports_b[0], rejections + bad[0]
         guard = self._guards[r] if self._guards is not None else None
         return apply_replay_rule(guard, decoded.reports, decoded.rejections)
