@@ -45,6 +45,43 @@ def forward_unit_vector(elevation_rad: FloatArray, azimuth_rad: FloatArray) -> F
     return out
 
 
+def body_rates_from_euler_rates(
+    orientation_rad: FloatArray, euler_rates_radps: FloatArray
+) -> FloatArray:
+    """Body rates (p, q, r) of a 3-2-1 (yaw, pitch, roll) attitude from its Euler-angle rates.
+
+    The project's (bank, elevation, azimuth) are that sequence's (roll phi, pitch
+    theta, yaw psi): the body's forward axis is J(elevation, azimuth) of eq. (1)
+    (:func:`forward_unit_vector`), which is the 3-2-1 rotation's first column. The
+    standard kinematic relation::
+
+        p = phi' - psi' sin(theta)
+        q = theta' cos(phi) + psi' sin(phi) cos(theta)
+        r = -theta' sin(phi) + psi' cos(phi) cos(theta)
+
+    Parameters
+    ----------
+    orientation_rad : ndarray, shape (N, 3)
+        (bank, elevation, azimuth) [rad].
+    euler_rates_radps : ndarray, shape (N, 3)
+        Their rates (the paper's omega) [rad/s].
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        (p, q, r) about the body's forward, right and down axes [rad/s].
+    """
+    phi = orientation_rad[:, BANK]
+    theta = orientation_rad[:, ELEVATION]
+    d_phi, d_theta, d_psi = (euler_rates_radps[:, k] for k in range(3))
+    sp, cp = np.sin(phi), np.cos(phi)
+    st, ct = np.sin(theta), np.cos(theta)
+    return np.stack(
+        [d_phi - d_psi * st, d_theta * cp + d_psi * sp * ct, -d_theta * sp + d_psi * cp * ct],
+        axis=-1,
+    )
+
+
 def wrap_angle(angle_rad: FloatArray | float) -> FloatArray:
     """Wrap angles to (-pi, pi] [rad]; shape is preserved."""
     return np.pi - np.mod(np.pi - np.asarray(angle_rad, dtype=float), 2.0 * np.pi)
@@ -66,12 +103,19 @@ class FleetState:
         reversing law on the kinematic model).
     active : ndarray of bool, shape (N,)
         False once an aircraft has left the encounter.
+    body_rates_radps : ndarray, shape (N, 3), or None
+        Body angular rates (p, q, r) about the body's forward, right and down
+        axes [rad/s], as the flight model has them at this instant (JSBSim's
+        ``velocities/p-rad_sec`` ...; the kinematic model's from its Euler-angle
+        rates). None: the model gives none (MAVLink's encoder then sends the
+        rates of the sent angles between broadcasts).
     """
 
     position_m: FloatArray
     orientation_rad: FloatArray
     speed_mps: FloatArray
     active: BoolArray = field(default_factory=lambda: np.ones(0, dtype=bool))
+    body_rates_radps: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = self.position_m.shape[0]
@@ -80,6 +124,8 @@ class FleetState:
         check_shape("position_m", self.position_m, (n, 3))
         check_shape("orientation_rad", self.orientation_rad, (n, 3))
         check_shape("speed_mps", self.speed_mps, (n,))
+        if self.body_rates_radps is not None:
+            check_shape("body_rates_radps", self.body_rates_radps, (n, 3))
 
     @property
     def n_agents(self) -> int:
@@ -101,6 +147,7 @@ class FleetState:
             self.orientation_rad.copy(),
             self.speed_mps.copy(),
             self.active.copy(),
+            None if self.body_rates_radps is None else self.body_rates_radps.copy(),
         )
 
 

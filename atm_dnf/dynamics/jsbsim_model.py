@@ -37,7 +37,9 @@ The FleetState read back from the FDMs:
   azimuth = course over ground psi_gt), i.e. the angles of the velocity vector
   as in the paper's kinematic model, not the body attitude;
 - ``speed_mps``: true airspeed (no wind is simulated, so it equals the ground
-  speed up to the earth-rotation terms, below 0.1 %).
+  speed up to the earth-rotation terms, below 0.1 %);
+- ``body_rates_radps``: JSBSim's body rates (``velocities/p-rad_sec``,
+  ``q-rad_sec``, ``r-rad_sec``), what MAVLink's ATTITUDE sends as its rates.
 
 ``step(commands, dt)`` needs ``dt`` to be a whole number of JSBSim periods
 (1/120 s); the autopilot runs on every ``120 / autopilot_hz``-th JSBSim step,
@@ -430,7 +432,7 @@ class JSBSimModel(FlightModel):
 
     def _fleet_state(self, active: np.ndarray) -> FleetState:
         to_ned = self._fast_frame.geodetic_to_ned
-        # One array, three views: (north, east, down, bank, gamma, course, airspeed).
+        # One array, four views: (north, east, down, bank, gamma, course, airspeed, p, q, r).
         table = np.array(
             [
                 (
@@ -439,11 +441,14 @@ class JSBSimModel(FlightModel):
                     s.gamma_rad,
                     wrap_pi(s.course_rad),
                     ft_to_m(s.airspeed_fps),
+                    s.p_radps,
+                    s.q_radps,
+                    s.r_radps,
                 )
                 for s in self._samples
             ]
         )
-        return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy())
+        return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy(), table[:, 7:10])
 
     # --- diagnostics --------------------------------------------------------------------
 

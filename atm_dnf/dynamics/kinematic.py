@@ -14,6 +14,8 @@ would chase the discontinuities of the law.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from atm_dnf.dynamics.base import FlightModel, clip_to_envelope
@@ -23,6 +25,7 @@ from atm_dnf.state import (
     Commands,
     FleetState,
     FloatArray,
+    body_rates_from_euler_rates,
     forward_unit_vector,
     wrap_angle,
 )
@@ -37,10 +40,16 @@ class KinematicModel(FlightModel):
     errors are wrapped where they are used); the envelope clips it in flyable mode.
     With an envelope, every step flies the commands clipped by
     :func:`~atm_dnf.dynamics.base.clip_to_envelope` against the state at its start.
+
+    The state's ``body_rates_radps`` are the body rates (p, q, r) of the step just
+    flown: its (clipped) Euler-angle rates omega, held over the step, through the
+    3-2-1 kinematic relation at the attitude reached
+    (:func:`~atm_dnf.state.body_rates_from_euler_rates`); zero at the reset.
     """
 
     def _reset(self, initial: FleetState) -> FleetState:
-        return initial
+        # not commanded yet: the angles are still, so are the body axes
+        return dataclasses.replace(initial, body_rates_radps=np.zeros((initial.n_agents, 3)))
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         state = self.state
@@ -63,6 +72,7 @@ class KinematicModel(FlightModel):
             orientation_rad=orientation,
             speed_mps=u.astype(float, copy=False),  # np.where made a new array
             active=state.active.copy(),
+            body_rates_radps=body_rates_from_euler_rates(orientation, omega),
         )
 
 

@@ -19,13 +19,22 @@ What the messages carry:
 * GLOBAL_POSITION_INT (option): time_boot_ms, lat/lon, altitude MSL and above
   the scenario origin [mm], vx/vy/vz [cm/s, int16, NED so vz positive DOWN],
   heading [cdeg].
-* ATTITUDE (always): time_boot_ms, roll/pitch/yaw = the paper's (bank,
-  elevation, azimuth) of the body [rad, float32]; rollspeed, pitchspeed,
-  yawspeed = the rates of those same angles [rad/s, float32], derived by
-  each transmitter's encoder as the backward difference between its
-  consecutive broadcasts (angle differences wrapped to (-pi, pi]; 0 at its
-  first broadcast). In the project's convention, as the angles are, not body
-  rates p, q, r; the flight models' own rates are not plumbed to the encoder.
+* ATTITUDE (always): time_boot_ms, roll/pitch/yaw = the state's (bank,
+  elevation, azimuth) [rad, float32]; rollspeed, pitchspeed, yawspeed = the
+  body rates (p, q, r) the flight model gives (``FleetState.body_rates_radps``)
+  [rad/s, float32], as MAVLink defines them. The kinematic model's angles are
+  a 3-2-1 (yaw, pitch, roll) body attitude (psi = azimuth, theta = elevation,
+  phi = bank: the forward axis is J of eq. (1)) and its p, q, r are the
+  kinematic relation applied to its Euler-angle rates omega, so angles and
+  rates agree. JSBSim's angles are bank, flight-path angle and course (the
+  direction of the velocity, which is what the planner uses: pitch and
+  heading differ from them by the angles of attack and sideslip) while its
+  rates are the airframe's body rates (``velocities/p-rad_sec`` ...):
+  rollspeed is not the rate of the sent roll in a climbing turn. A state
+  without body rates (an intruder's claimed state, a hand-built FleetState)
+  sends the rates of its sent angles instead, the backward difference between
+  a transmitter's consecutive broadcasts (angle differences wrapped to
+  (-pi, pi]; 0 at its first broadcast).
 
 ``time_boot_ms`` is the simulated time since the start of the run: every
 aircraft "boots" at t = 0 (a common GNSS time base), so a receiver can age
@@ -276,6 +285,7 @@ class Broadcaster:
         position_m: FloatArray,
         velocity_mps: FloatArray,
         attitude_rad: FloatArray,
+        body_rates_radps: FloatArray | None = None,
     ) -> list[Datagram]:
         """One datagram per transmitter in ``index``.
 
@@ -291,6 +301,11 @@ class Broadcaster:
             Velocities, NED [m/s].
         attitude_rad : ndarray, shape (M, 3)
             (bank, elevation, azimuth) of the body [rad].
+        body_rates_radps : ndarray, shape (M, 3), optional
+            Body rates (p, q, r) from the flight model [rad/s], sent as ATTITUDE's
+            rollspeed, pitchspeed, yawspeed; without them each transmitter sends
+            the rates of its sent angles since its previous broadcast
+            (:meth:`attitude_rates`).
         """
         m = len(index)
         if m == 0:
@@ -341,16 +356,25 @@ class Broadcaster:
         attitude_msg = common.MAVLink_attitude_message
         adsb_msg = common.MAVLink_adsb_vehicle_message
         gpi_msg = common.MAVLink_global_position_int_message
+        given_rates = (
+            [None] * m
+            if body_rates_radps is None
+            else np.asarray(body_rates_radps, dtype=float).tolist()
+        )
         out: list[Datagram] = []
-        for k, angles, fields_row, saturated in zip(
-            index, att.tolist(), position_rows, sat.tolist(), strict=True
+        for k, angles, rates, fields_row, saturated in zip(
+            index, att.tolist(), given_rates, position_rows, sat.tolist(), strict=True
         ):
             link = self._links[k]
             ident = self.identities[k]
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
             roll, pitch, yaw = angles
-            p, q, r = self.attitude_rates(k, t_s, angles)
+            if rates is None:
+                p, q, r = self.attitude_rates(k, t_s, angles)
+            else:
+                p, q, r = rates
+                self._previous_attitude[k] = (t_s, (roll, pitch, yaw))
             att_msg = attitude_msg(t_ms, roll, pitch, yaw, p, q, r)
             if adsb:
                 la, lo, al, hd, hor, ver = fields_row

@@ -317,6 +317,7 @@ class MavlinkSurveillance(Surveillance):
             truth.position_m[senders] + pos_err[senders],
             truth.velocity_mps[senders] + vel_err[senders],
             truth.orientation_rad[senders],
+            None if truth.body_rates_radps is None else truth.body_rates_radps[senders],
         )
         no_jitter = self.settings.jitter_s == 0.0
         # The same copies arrive together when nothing jitters: one queue entry for all.
