@@ -105,10 +105,13 @@ class FleetState:
         False once an aircraft has left the encounter.
     body_rates_radps : ndarray, shape (N, 3), or None
         Body angular rates (p, q, r) about the body's forward, right and down
-        axes [rad/s], as the flight model has them at this instant (JSBSim's
-        ``velocities/p-rad_sec`` ...; the kinematic model's from its Euler-angle
-        rates). None: the model gives none (MAVLink's encoder then sends the
-        rates of the sent angles between broadcasts).
+        axes [rad/s], where the flight model has them (JSBSim's
+        ``velocities/p-rad_sec`` ...).
+    euler_rates_radps : ndarray, shape (N, 3), or None
+        Rates of (bank, elevation, azimuth) [rad/s] the model flew into this
+        state (the kinematic model's omega), where it has those instead: the
+        body rates derive from them on demand (:meth:`body_rates`), so a
+        physics step does not pay for rates nobody reads.
     """
 
     position_m: FloatArray
@@ -116,6 +119,7 @@ class FleetState:
     speed_mps: FloatArray
     active: BoolArray = field(default_factory=lambda: np.ones(0, dtype=bool))
     body_rates_radps: FloatArray | None = None
+    euler_rates_radps: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = self.position_m.shape[0]
@@ -126,6 +130,19 @@ class FleetState:
         check_shape("speed_mps", self.speed_mps, (n,))
         if self.body_rates_radps is not None:
             check_shape("body_rates_radps", self.body_rates_radps, (n, 3))
+        if self.euler_rates_radps is not None:
+            check_shape("euler_rates_radps", self.euler_rates_radps, (n, 3))
+
+    def body_rates(self) -> FloatArray | None:
+        """Body rates (p, q, r) [rad/s], shape (N, 3): ``body_rates_radps`` if given, else
+        derived from ``euler_rates_radps`` (:func:`body_rates_from_euler_rates`), else None
+        (the model gives neither: MAVLink's encoder then sends the rates of the sent
+        angles between broadcasts)."""
+        if self.body_rates_radps is not None:
+            return self.body_rates_radps
+        if self.euler_rates_radps is not None:
+            return body_rates_from_euler_rates(self.orientation_rad, self.euler_rates_radps)
+        return None
 
     @property
     def n_agents(self) -> int:
@@ -148,6 +165,7 @@ class FleetState:
             self.speed_mps.copy(),
             self.active.copy(),
             None if self.body_rates_radps is None else self.body_rates_radps.copy(),
+            None if self.euler_rates_radps is None else self.euler_rates_radps.copy(),
         )
 
 

@@ -100,7 +100,7 @@ def test_kinematic_constant_turn_has_the_analytic_body_rates():
     phi0, theta0, w = 0.3, 0.1, 0.2  # [rad], [rad], [rad/s]
     model = KinematicModel(1)
     state = model.reset(FleetState(np.zeros((1, 3)), np.array([[phi0, theta0, 0.0]]), np.ones(1)))
-    np.testing.assert_array_equal(state.body_rates_radps, np.zeros((1, 3)))
+    np.testing.assert_array_equal(state.body_rates(), np.zeros((1, 3)))
     cmd = Commands(np.full(1, 50.0), np.array([[0.0, 0.0, w]]))
     coder = Broadcaster([Identity.for_aircraft(1, "A1")], FRAME, ADSB_VEHICLE)
     analytic = np.array(
@@ -109,17 +109,16 @@ def test_kinematic_constant_turn_has_the_analytic_body_rates():
     n_steps = 240
     for _ in range(n_steps):
         state = model.step(cmd, 1.0 / PHYSICS_HZ)
-        assert state.body_rates_radps is not None
-        np.testing.assert_allclose(
-            state.body_rates_radps[0], analytic, rtol=0, atol=RATE_ATOL_RADPS
-        )
+        rates = state.body_rates()
+        assert rates is not None
+        np.testing.assert_allclose(rates[0], analytic, rtol=0, atol=RATE_ATOL_RADPS)
     d = coder.encode(
         n_steps / PHYSICS_HZ,
         [0],
         state.position_m,
         state.velocity_mps,
         state.orientation_rad,
-        state.body_rates_radps,
+        state.body_rates(),
     )[0]
     att = common.MAVLink(None).parse_buffer(d.data)[0]
     got = np.array([att.rollspeed, att.pitchspeed, att.yawspeed])

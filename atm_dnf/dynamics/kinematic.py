@@ -25,7 +25,6 @@ from atm_dnf.state import (
     Commands,
     FleetState,
     FloatArray,
-    body_rates_from_euler_rates,
     forward_unit_vector,
     wrap_angle,
 )
@@ -41,15 +40,18 @@ class KinematicModel(FlightModel):
     With an envelope, every step flies the commands clipped by
     :func:`~atm_dnf.dynamics.base.clip_to_envelope` against the state at its start.
 
-    The state's ``body_rates_radps`` are the body rates (p, q, r) of the step just
-    flown: its (clipped) Euler-angle rates omega, held over the step, through the
-    3-2-1 kinematic relation at the attitude reached
-    (:func:`~atm_dnf.state.body_rates_from_euler_rates`); zero at the reset.
+    The state's ``euler_rates_radps`` are the (clipped) Euler-angle rates omega of
+    the step just flown (zero at the reset); its body rates (p, q, r)
+    (:meth:`~atm_dnf.state.FleetState.body_rates`) are those through the 3-2-1
+    kinematic relation at the attitude reached
+    (:func:`~atm_dnf.state.body_rates_from_euler_rates`).
     """
 
     def _reset(self, initial: FleetState) -> FleetState:
         # not commanded yet: the angles are still, so are the body axes
-        return dataclasses.replace(initial, body_rates_radps=np.zeros((initial.n_agents, 3)))
+        return dataclasses.replace(
+            initial, body_rates_radps=None, euler_rates_radps=np.zeros((initial.n_agents, 3))
+        )
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         state = self.state
@@ -72,7 +74,7 @@ class KinematicModel(FlightModel):
             orientation_rad=orientation,
             speed_mps=u.astype(float, copy=False),  # np.where made a new array
             active=state.active.copy(),
-            body_rates_radps=body_rates_from_euler_rates(orientation, omega),
+            euler_rates_radps=omega,  # body rates derive from them when asked
         )
 
 

@@ -21,7 +21,7 @@ What the messages carry:
   heading [cdeg].
 * ATTITUDE (always): time_boot_ms, roll/pitch/yaw = the state's (bank,
   elevation, azimuth) [rad, float32]; rollspeed, pitchspeed, yawspeed = the
-  body rates (p, q, r) the flight model gives (``FleetState.body_rates_radps``)
+  body rates (p, q, r) the flight model gives (``FleetState.body_rates()``)
   [rad/s, float32], as MAVLink defines them. The kinematic model's angles are
   a 3-2-1 (yaw, pitch, roll) body attitude (psi = azimuth, theta = elevation,
   phi = bank: the forward axis is J of eq. (1)) and its p, q, r are the

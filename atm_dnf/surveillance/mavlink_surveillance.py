@@ -311,13 +311,14 @@ class MavlinkSurveillance(Surveillance):
         senders = np.flatnonzero(sending)
         if senders.size == 0:
             return
+        rates = truth.body_rates()
         datagrams = self.broadcaster.encode(
             t_s,
             senders.tolist(),
             truth.position_m[senders] + pos_err[senders],
             truth.velocity_mps[senders] + vel_err[senders],
             truth.orientation_rad[senders],
-            None if truth.body_rates_radps is None else truth.body_rates_radps[senders],
+            None if rates is None else rates[senders],
         )
         no_jitter = self.settings.jitter_s == 0.0
         # The same copies arrive together when nothing jitters: one queue entry for all.

@@ -249,7 +249,7 @@ class WorkerLink(Surveillance):
             truth.position_m + pos_err[i],
             truth.velocity_mps + vel_err[i],
             truth.orientation_rad,
-            truth.body_rates_radps,
+            truth.body_rates(),
         )[0]
         self.traffic.record(t_s, d.packets)
         self.sent += len(d.packets)
