@@ -206,3 +206,39 @@ def test_ned_map_is_the_frames_map_bit_for_bit(scale_m):
     assert np.array_equal(
         NedMap(FRAME).geodetic_to_ned(lat, lon, h), FRAME.geodetic_to_ned(lat, lon, h)
     )
+
+
+@pytest.mark.parametrize("message", [ADSB_VEHICLE, GLOBAL_POSITION_INT])
+def test_plain_unpacking_reads_what_pymavlink_decodes(message):
+    """unpack_plain gives pymavlink decode's field values for the broadcast's packets (with
+    trimmed trailing zeros too) and refuses, so that pymavlink decides, every packet it does
+    not read exactly: signed, corrupted, truncated, MAVLink 1, other message types."""
+    from atm_dnf.surveillance.codec import unpack_plain
+
+    pos, vel, att = _states(3000.0, 60.0)
+    att[::4] = 0.0  # ATTITUDE payloads trimmed to their timestamp
+    rates = np.zeros((N, 3))
+    rates[1::2] = 0.3
+    ids = [Identity.for_aircraft(k + 1, f"A{k + 1}") for k in range(N)]
+    coder = Broadcaster(ids, FRAME, message)
+    datagrams = coder.encode(4.0, range(N), pos, vel, att, rates)
+    decoder = common.MAVLink(None)
+    for packet in (p for d in datagrams for p in d.packets):
+        plain = unpack_plain(packet)
+        msg = decoder.decode(bytearray(packet))
+        assert plain is not None
+        assert (plain.system_id, plain.msg_id) == (msg.get_srcSystem(), msg.get_msgId())
+        expected = [getattr(msg, name) for name in type(msg).ordered_fieldnames]
+        got = [v.rstrip(b"\0").decode() if isinstance(v, bytes) else v for v in plain.values]
+        assert got == expected
+    packet = datagrams[0].packets[1]
+    corrupted = packet[:12] + bytes([packet[12] ^ 1]) + packet[13:]
+    signed = SecureMAVLink(1, 1, key=bytes(32), sign_outgoing=True).pack(
+        common.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+    )
+    mavlink1 = common.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0).pack(
+        common.MAVLink(None), force_mavlink1=True
+    )
+    heartbeat = SecureMAVLink(1, 1).pack(common.MAVLink_heartbeat_message(1, 8, 0, 0, 4, 3))
+    for bad in (corrupted, packet[:-1], signed, mavlink1, heartbeat, b""):
+        assert unpack_plain(bad) is None

@@ -49,6 +49,7 @@ ADSB_VEHICLE. :func:`position_quantisation_bound_m` gives the number.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -517,22 +518,17 @@ class _PositionFields:
     t_gpi_s: FloatArray
 
 
-def _position_fields(
-    adsb: Sequence[Any], gpi: Sequence[Any], frame: LocalFrame | NedMap
-) -> _PositionFields:
-    """Field arrays of ADSB_VEHICLE then GLOBAL_POSITION_INT messages (vectorised)."""
-    n_a, n_g = len(adsb), len(gpi)
-    a = np.array(
-        [
-            (m.lat, m.lon, m.altitude, m.heading, m.hor_velocity, m.ver_velocity, m.flags)
-            for m in adsb
-        ],
-        dtype=np.int64,
-    ).reshape(n_a, 7)
-    g = np.array(
-        [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for m in gpi],
-        dtype=np.int64,
-    ).reshape(n_g, 8)
+def _position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) -> _PositionFields:
+    """Decoded position fields as SI arrays (vectorised).
+
+    Parameters
+    ----------
+    a : ndarray of int, shape (A, 7)
+        ADSB_VEHICLE ``lat, lon, altitude, heading, hor_velocity, ver_velocity, flags``.
+    g : ndarray of int, shape (G, 8)
+        GLOBAL_POSITION_INT ``lat, lon, alt, hdg, vx, vy, vz, time_boot_ms``.
+    """
+    n_a, n_g = len(a), len(g)
     lat = np.concatenate([a[:, 0], g[:, 0]])
     lon = np.concatenate([a[:, 1], g[:, 1]])
     alt = np.concatenate([a[:, 2], g[:, 2]])
@@ -566,7 +562,18 @@ def _position_reports(
     n_a, n_g = len(adsb), len(gpi)
     if n_a + n_g == 0:
         return []
-    pf = _position_fields([m for _, _, m in adsb], [m for _, _, m in gpi], frame)
+    a = np.array(
+        [
+            (m.lat, m.lon, m.altitude, m.heading, m.hor_velocity, m.ver_velocity, m.flags)
+            for _, _, m in adsb
+        ],
+        dtype=np.int64,
+    ).reshape(n_a, 7)
+    g = np.array(
+        [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for _, _, m in gpi],
+        dtype=np.int64,
+    ).reshape(n_g, 8)
+    pf = _position_fields(a, g, frame)
     out: list[Report | None] = []
     for k, (_, _, msg) in enumerate([*adsb, *gpi]):
         if not pf.ok[k]:
@@ -621,13 +628,75 @@ class FleetBroadcast:
     REPORTS_PER_DATAGRAM = 2
 
 
+_ATTITUDE = common.MAVLink_attitude_message
+_ADSB = common.MAVLink_adsb_vehicle_message
+_GPI = common.MAVLink_global_position_int_message
+_PLAIN_TYPES: dict[int, Any] = {cls.id: cls for cls in (_ATTITUDE, _ADSB, _GPI)}
+
+
+def _wire_index(cls: Any, names: Sequence[str]) -> list[int]:
+    """Positions of the fields ``names`` in a message's payload (wire) order."""
+    return [cls.ordered_fieldnames.index(n) for n in names]
+
+
+_ATT_T, _ATT_ROLL, _ATT_PITCH, _ATT_YAW = _wire_index(
+    _ATTITUDE, ["time_boot_ms", "roll", "pitch", "yaw"]
+)
+_ADSB_COLUMNS = _wire_index(
+    _ADSB, ["lat", "lon", "altitude", "heading", "hor_velocity", "ver_velocity", "flags"]
+)
+_ADSB_ICAO = _wire_index(_ADSB, ["ICAO_address"])[0]
+_GPI_COLUMNS = _wire_index(_GPI, ["lat", "lon", "alt", "hdg", "vx", "vy", "vz", "time_boot_ms"])
+_V2_UNSIGNED_OVERHEAD = 12  # header 10 + CRC 2 bytes
+
+
+@dataclass(frozen=True)
+class PlainPacket:
+    """An unsigned MAVLink 2 packet of ATTITUDE, ADSB_VEHICLE or GLOBAL_POSITION_INT.
+
+    Attributes
+    ----------
+    system_id, msg_id : int
+    values : tuple
+        The payload's fields in wire order (pymavlink's ``unpacker`` of the type).
+    """
+
+    system_id: int
+    msg_id: int
+    values: tuple[Any, ...]
+
+
+def unpack_plain(packet: bytes) -> PlainPacket | None:
+    """What pymavlink's ``decode`` reads from a plain packet, without building a message.
+
+    The same steps with pymavlink's own tables (``crc_extra``, ``unpacker``,
+    ``x25crc``): length, CRC with the type's extra byte, payload zero-padded
+    to the unpacker's size (MAVLink 2 trims trailing zeros). None for
+    anything else (signed, MAVLink 1, other types, bad length or CRC): the
+    caller then decodes the packet with pymavlink.
+    """
+    if len(packet) < _V2_UNSIGNED_OVERHEAD or packet[0] != common.PROTOCOL_MARKER_V2:
+        return None
+    if packet[2] != 0 or packet[1] != len(packet) - _V2_UNSIGNED_OVERHEAD:
+        return None
+    msg_id = packet[7] | packet[8] << 8 | packet[9] << 16
+    cls = _PLAIN_TYPES.get(msg_id)
+    if cls is None:
+        return None
+    crc = common.x25crc(packet[1:-2] + bytes((cls.crc_extra,)))
+    if crc.crc != packet[-2] | packet[-1] << 8:
+        return None
+    payload = packet[10:-2].ljust(cls.unpacker.size, b"\0")[: cls.unpacker.size]
+    return PlainPacket(packet[5], msg_id, cls.unpacker.unpack(payload))
+
+
 def interpret_fleet(
-    batches: Sequence[Sequence[Any]], frame: LocalFrame | NedMap
+    batches: Sequence[Sequence[PlainPacket]], frame: LocalFrame | NedMap
 ) -> FleetBroadcast | None:
     """:func:`interpret` + :func:`merge_reports` of plain fleet datagrams, as arrays.
 
     Returns None unless every batch is [ATTITUDE, position message] of one
-    system id, every message of one position type, and nothing would be
+    system id, every position message of one type, and nothing would be
     rejected as malformed; the caller then takes the general path.
     """
     m = len(batches)
@@ -636,38 +705,39 @@ def interpret_fleet(
     att_rows: list[tuple[float, float, float]] = []
     t_att: list[int] = []
     sysids: list[int] = []
-    positions: list[Any] = []
-    kind: str | None = None
+    positions: list[tuple[Any, ...]] = []
+    kind = batches[0][-1].msg_id if batches[0] else -1
+    if kind not in (_ADSB.id, _GPI.id):
+        return None
     for batch in batches:
         if len(batch) != 2:
             return None
         att, pos = batch
-        if att.get_type() != ATTITUDE:
+        if att.msg_id != _ATTITUDE.id or pos.msg_id != kind or pos.system_id != att.system_id:
             return None
-        sysid = att.get_srcSystem()
-        if pos.get_srcSystem() != sysid:
-            return None
-        if kind is None:
-            kind = pos.get_type()
-            if kind not in POSITION_MESSAGES:
-                return None
-        elif pos.get_type() != kind:
-            return None
-        angles = (att.roll, att.pitch, att.yaw)
+        v = att.values
+        angles = (v[_ATT_ROLL], v[_ATT_PITCH], v[_ATT_YAW])
         if not all(math.isfinite(a) and abs(a) <= MAX_ABS_ANGLE_RAD for a in angles):
             return None
         att_rows.append(angles)
-        t_att.append(att.time_boot_ms)
-        sysids.append(sysid)
-        positions.append(pos)
-    is_adsb = kind == ADSB_VEHICLE
-    pf = _position_fields(positions if is_adsb else [], [] if is_adsb else positions, frame)
+        t_att.append(v[_ATT_T])
+        sysids.append(att.system_id)
+        positions.append(pos.values)
+    is_adsb = kind == _ADSB.id
+    columns = operator.itemgetter(*(_ADSB_COLUMNS if is_adsb else _GPI_COLUMNS))
+    table = np.array([columns(v) for v in positions], dtype=np.int64)
+    empty_a, empty_g = np.zeros((0, 7), dtype=np.int64), np.zeros((0, 8), dtype=np.int64)
+    pf = (
+        _position_fields(table, empty_g, frame)
+        if is_adsb
+        else _position_fields(empty_a, table, frame)
+    )
     if not pf.ok.all():
         return None
     t_attitude = np.array(t_att, dtype=np.int64) / fields.MS_PER_S
     return FleetBroadcast(
         system_id=np.array(sysids, dtype=np.int64),
-        icao=np.array([p.ICAO_address for p in positions], dtype=np.int64)
+        icao=np.array([v[_ADSB_ICAO] for v in positions], dtype=np.int64)
         if is_adsb
         else np.full(m, -1, dtype=np.int64),
         t_position_s=t_attitude if is_adsb else pf.t_gpi_s,

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -45,11 +45,13 @@ from atm_dnf.surveillance.codec import (
     Datagram,
     FleetBroadcast,
     NedMap,
+    PlainPacket,
     Report,
     StateUpdate,
     interpret,
     interpret_fleet,
     merge_reports,
+    unpack_plain,
 )
 from atm_dnf.surveillance.report_store import ReportStore
 from atm_dnf.surveillance.signing import REPLAY, Rejection, ReplayGuard, SecureMAVLink
@@ -218,14 +220,16 @@ class Receiver:
         """
         if self.decode_per_receiver or self.key is not None:
             return self.decode(datagrams)
-        parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
-        messages = [p[0] for p in parsed]
-        if not any(p[1] for p in parsed):
-            fleet = interpret_fleet(messages, self._to_ned)
-            if fleet is not None and self._plain_fleet(fleet, datagrams):
-                return fleet
-        reports, bad = interpret(messages, self._to_ned)
-        return [Decoded(d, reports[k], parsed[k][1] + bad[k]) for k, d in enumerate(datagrams)]
+        plain: list[list[PlainPacket]] = []
+        for d in datagrams:
+            row = [unpack_plain(p) for p in d.packets]
+            if any(p is None for p in row):
+                return self.decode(datagrams)
+            plain.append(cast(list[PlainPacket], row))
+        fleet = interpret_fleet(plain, self._to_ned)
+        if fleet is not None and self._plain_fleet(fleet, datagrams):
+            return fleet
+        return self.decode(datagrams)
 
     def _plain_fleet(self, fleet: FleetBroadcast, datagrams: Sequence[Datagram]) -> bool:
         """Every datagram says what its own fleet sender is (system id and ICAO address)."""
