@@ -363,8 +363,8 @@ class Receiver:
         )
         self.track_age_sum_s += np.where(valid, age, 0.0).sum(axis=1)
         self.track_age_samples += valid.sum(axis=1)
-        expired = self._prev_valid & ~valid & listening[:, None]
-        if expired.any():
+        if (self._prev_valid > valid).any():  # some track valid before is not now
+            expired = self._prev_valid & ~valid & listening[:, None]
             for i, j in zip(*np.nonzero(expired & self.store.has_position), strict=True):
                 self.on_event(
                     t_s, int(i), "track_expired", f"track of {self.slot_name(int(i), int(j))}"

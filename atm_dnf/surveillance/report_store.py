@@ -78,6 +78,7 @@ class ReportStore:
         self._own[np.arange(r), self.own_slots] = True
         self.version = 0  # bumped by every stored report (caches the derived angles)
         self._derived: tuple[int, FloatArray, FloatArray] | None = None
+        self._usable_cache: tuple[int, BoolArray] | None = None
 
     def slot(self, receiver: int, system_id: int, *, allocate: bool = True) -> int | None:
         """Slot of ``system_id`` at ``receiver`` (allocating a foreign slot if free)."""
@@ -268,14 +269,23 @@ class ReportStore:
         valid : ndarray of bool, shape (R, S)
         """
         has = self.has_position
-        age = np.where(has, np.maximum(t_s - self.t_position_s, 0.0), np.inf)
-        valid = has & (age <= max_age_s + AGE_EPS_S) & ~self._own
+        # t_position_s is -inf where nothing was received: the age is inf there
+        age = np.maximum(t_s - self.t_position_s, 0.0)
+        valid = age <= max_age_s + AGE_EPS_S
+        valid &= self._usable()
         if dead_reckoning:
             pos = self.position_m + self.velocity_mps * np.where(has, age, 0.0)[..., None]
         else:
             pos = self.position_m.copy()
         orientation, speed = self._orientation_and_speed()
         return pos, orientation.copy(), speed.copy(), age, valid
+
+    def _usable(self) -> BoolArray:
+        """Slots with a position report that are not the receiver's own, (R, S), cached
+        per version."""
+        if self._usable_cache is None or self._usable_cache[0] != self.version:
+            self._usable_cache = (self.version, self.has_position & ~self._own)
+        return self._usable_cache[1]
 
     def _orientation_and_speed(self) -> tuple[FloatArray, FloatArray]:
         """(bank, elevation, azimuth) (R, S, 3) and signed speed (R, S), cached per version."""
