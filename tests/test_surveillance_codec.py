@@ -242,3 +242,37 @@ def test_plain_unpacking_reads_what_pymavlink_decodes(message):
     heartbeat = SecureMAVLink(1, 1).pack(common.MAVLink_heartbeat_message(1, 8, 0, 0, 4, 3))
     for bad in (corrupted, packet[:-1], signed, mavlink1, heartbeat, b""):
         assert unpack_plain(bad) is None
+
+
+def _reference_inverse(frame, ned):
+    """The encoder's fixed point written plainly on LocalFrame.geodetic_to_ned."""
+    from atm_dnf.geodesy import WGS84_A_M, WGS84_E2
+    from atm_dnf.surveillance.codec import INVERSE_MAX_STEPS, INVERSE_TOL_M
+
+    h = frame.h0_m - ned[:, 2]
+    lat = np.full(len(ned), frame.lat0_deg)
+    lon = np.full(len(ned), frame.lon0_deg)
+    res = ned[:, :2].copy()
+    for _ in range(INVERSE_MAX_STEPS):
+        s = np.sin(np.radians(lat))
+        w = np.sqrt(1.0 - WGS84_E2 * s * s)
+        meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3
+        prime_cos = WGS84_A_M / w * np.cos(np.radians(lat))
+        lat = lat + np.degrees(res[:, 0] / meridian)
+        lon = lon + np.degrees(res[:, 1] / prime_cos)
+        res = ned[:, :2] - frame.geodetic_to_ned(lat, lon, h)[:, :2]
+        if np.all(np.abs(res) < INVERSE_TOL_M):
+            break
+    return lat, lon, h
+
+
+@pytest.mark.parametrize("scale_m", [1.0, 3_000.0, 50_000.0])
+def test_encoder_inverse_is_the_plain_fixed_point_bit_for_bit(scale_m):
+    """Sharing the forward map's terms with the next Jacobian changes no bit of the result
+    (the fields, hence the tlog, are those of the plain fixed point)."""
+    from atm_dnf.surveillance.codec import ned_to_geodetic
+
+    rng = np.random.default_rng(5)
+    ned = rng.normal(0.0, 1.0, (N, 3)) * np.array([scale_m, scale_m, min(scale_m, 3000.0)])
+    for got, want in zip(ned_to_geodetic(FRAME, ned), _reference_inverse(FRAME, ned), strict=True):
+        assert np.array_equal(got, want)

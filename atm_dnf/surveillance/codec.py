@@ -133,9 +133,14 @@ class NedMap:
     ) -> FloatArray:
         """Geodetic [deg, deg, m], shape (M,) each -> local NED [m], shape (M, 3)."""
         h = np.asarray(h_m, dtype=float)
-        ecef = geodetic_to_ecef(lat_deg, lon_deg, np.zeros_like(h))
-        ned: FloatArray = (ecef - self._origin) @ self._rotation_t
+        ned = self.ecef_to_ned(geodetic_to_ecef(lat_deg, lon_deg, np.zeros_like(h)))
         ned[..., 2] = -(h - self.h0_m)
+        return ned
+
+    def ecef_to_ned(self, ecef_m: FloatArray) -> FloatArray:
+        """ECEF [m], shape (M, 3) -> the frame's tangent-plane (north, east, down) [m]
+        (down along the plane's normal, before :meth:`geodetic_to_ned` replaces it)."""
+        ned: FloatArray = (ecef_m - self._origin) @ self._rotation_t
         return ned
 
 
@@ -151,6 +156,12 @@ def ned_to_geodetic(
     often takes its 10 iterations: the cost of every broadcast). Falls back
     to ``frame.ned_to_geodetic`` if the steps have not converged.
 
+    The forward map is written out here (the operations of
+    :func:`atm_dnf.geodesy.geodetic_to_ecef` at zero height and of
+    :meth:`NedMap.geodetic_to_ned`, so the same bits) to share sin(lat),
+    cos(lat) and the radius term with the next step's Jacobian, which needs
+    them at the same latitudes.
+
     Parameters
     ----------
     ned_m : ndarray, shape (M, 3)
@@ -162,20 +173,29 @@ def ned_to_geodetic(
     -------
     lat_deg, lon_deg, h_m : ndarray, shape (M,)
     """
-    forward = (to_ned or NedMap(frame)).geodetic_to_ned
+    maps = to_ned or NedMap(frame)
     ned = np.asarray(ned_m, dtype=float)
     h = frame.h0_m - ned[:, 2]
     lat = np.full(len(ned), frame.lat0_deg)
     lon = np.full(len(ned), frame.lon0_deg)
     res = ned[:, :2].copy()
+    s = np.sin(np.radians(lat))
+    w = np.sqrt(1.0 - WGS84_E2 * s * s)
+    n_cos = WGS84_A_M / w * np.cos(np.radians(lat))  # [m / rad of longitude]
     for _ in range(INVERSE_MAX_STEPS):
-        s = np.sin(np.radians(lat))
-        w = np.sqrt(1.0 - WGS84_E2 * s * s)
         meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3  # [m / rad]
-        prime_cos = WGS84_A_M / w * np.cos(np.radians(lat))  # [m / rad of longitude]
         lat = lat + np.degrees(res[:, 0] / meridian)
-        lon = lon + np.degrees(res[:, 1] / prime_cos)
-        res = ned[:, :2] - forward(lat, lon, h)[:, :2]
+        lon = lon + np.degrees(res[:, 1] / n_cos)
+        # forward map at (lat, lon, 0); its terms are the next step's Jacobian
+        lat_r, lon_r = np.radians(lat), np.radians(lon)
+        s, c = np.sin(lat_r), np.cos(lat_r)
+        w = np.sqrt(1.0 - WGS84_E2 * s * s)
+        n = WGS84_A_M / w  # [m] prime-vertical radius
+        n_cos = n * c
+        ecef = np.stack(
+            [n_cos * np.cos(lon_r), n_cos * np.sin(lon_r), n * (1.0 - WGS84_E2) * s], axis=-1
+        )
+        res = ned[:, :2] - maps.ecef_to_ned(ecef)[:, :2]
         if np.all(np.abs(res) < INVERSE_TOL_M):
             return lat, lon, h
     return frame.ned_to_geodetic(ned)

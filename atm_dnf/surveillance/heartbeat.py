@@ -70,6 +70,10 @@ class HeartbeatBeacon:
         epoch_unix_s: float = DEFAULT_EPOCH_UNIX_S,
     ) -> None:
         self.epoch_unix_s = epoch_unix_s
+        # every HEARTBEAT says the same: one message, packed by each aircraft's encoder
+        self._message = common.MAVLink_heartbeat_message(
+            VEHICLE_TYPE, AUTOPILOT_TYPE, BASE_MODE, 0, SYSTEM_STATUS, 3
+        )
         self._links = [
             SecureMAVLink(
                 ident.system_id,
@@ -90,8 +94,5 @@ class HeartbeatBeacon:
             link = self._links[k]
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
-            msg = common.MAVLink_heartbeat_message(
-                VEHICLE_TYPE, AUTOPILOT_TYPE, BASE_MODE, 0, SYSTEM_STATUS, 3
-            )
-            out.append(link.pack(msg))
+            out.append(link.pack(self._message))
         return out

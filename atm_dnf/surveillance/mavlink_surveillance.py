@@ -329,8 +329,8 @@ class MavlinkSurveillance(Surveillance):
         n_packets[senders] = [len(d.packets) for d in datagrams]
         self._dropped += n_packets @ lost
         self._sent += n_packets
+        self.traffic.record(t_s, [p for d in datagrams for p in d.packets])
         for j, d in zip(senders.tolist(), datagrams, strict=True):
-            self.traffic.record(t_s, d.packets)
             if d.saturated:
                 self._counters.saturated_broadcasts += 1
                 if j not in self._saturation_seen:
@@ -487,6 +487,8 @@ class MavlinkSurveillance(Surveillance):
     def drain_events(self) -> list[SurveillanceEvent]:
         """Events since the last call (rejections, expired tracks, accepted spoofs,
         saturated fields), oldest first."""
+        if not self._events and not self._counters.events_dropped:
+            return []  # most physics ticks
         events, self._events = self._events, []
         if self._counters.events_dropped:
             events.append(
