@@ -10,13 +10,16 @@
    - ``sphere16-paper``: the paper world, 16 agents swapping through a sphere,
      physics and planner 1 kHz.
 
-   Ideal and MAVLink alternate; each figure is the median of the repeats
-   (other processes on the machine move absolute timings by tens of percent).
+   One untimed run of each first (the compiled planner's cache loads there);
+   then ideal and MAVLink alternate; each figure is the median of the repeats
+   (other processes on the machine move absolute timings by tens of percent;
+   the load average at the start and the end is printed and in the JSON).
 2. **Codec throughput** [messages/s], unsigned and signed: encode (state ->
    ATTITUDE + ADSB_VEHICLE bytes, 16 aircraft per call), decode (packets ->
    verified messages -> NED reports; also through pymavlink's byte-stream
-   parser, the path of raw datagrams), and a whole broadcast instant (encode,
-   decode once, fan out to 15 receivers each).
+   parser, the path of raw datagrams, and the fleet path that decodes one
+   broadcast instant into arrays), and a whole broadcast instant (encode,
+   decode once, store at 15 receivers each).
 3. **Live stream overhead** (``atm-dnf run --mavlink-out``): the MAVLink
    ring run with its traffic streamed to a UDP port on loopback at an
    unbounded speed factor (no pacing sleeps), against the same run without
@@ -30,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import socket
 import statistics
 import sys
@@ -53,6 +57,8 @@ from atm_dnf.scenario.model import (
 )
 from atm_dnf.surveillance.codec import Broadcaster, Identity, interpret
 from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
+from atm_dnf.surveillance.receiver import Receiver
+from atm_dnf.surveillance.report_store import ReportStore
 from atm_dnf.surveillance.signing import SecureMAVLink, key_from_passphrase
 from atm_dnf.transport.ground_station import MavlinkOut, live_surveillance
 from benchmarks.scenes import sphere_swap
@@ -112,6 +118,8 @@ def compare(sc: Scenario, repeats: int) -> dict[str, float]:
     """Median wall and CPU times of ideal and MAVLink runs, alternating."""
     ideal, mav = [], []
     m = with_mavlink(sc)
+    timed_run(sc)  # warm-up: the compiled planner's cache and the imports load here
+    timed_run(m)
     for _ in range(repeats):
         ideal.append(timed_run(sc))
         mav.append(timed_run(m))
@@ -160,6 +168,12 @@ def codec_throughput(repeats: int, signing: bool) -> dict[str, float]:
         parsed = [rx.decode_packets(d.packets)[0] for d in datagrams]
         interpret(parsed, frame)
     dec = 2 * N * repeats / (time.perf_counter() - start)
+    store = ReportStore(range(1, N + 1), range(N))
+    receiver = Receiver(store, frame, key, on_event=lambda *_: None, slot_name=lambda *_: "")
+    start = time.perf_counter()
+    for _ in range(repeats):
+        receiver.decode_fleet(datagrams)  # arrays when unsigned, the general path when signed
+    dec_fleet = 2 * N * repeats / (time.perf_counter() - start)
     start = time.perf_counter()
     for _ in range(repeats):
         parsed = [rx.parse_datagram(d.data)[0] for d in datagrams]
@@ -188,6 +202,7 @@ def codec_throughput(repeats: int, signing: bool) -> dict[str, float]:
         "encode": enc,
         "decode": dec,
         "decode_stream": dec_stream,
+        "decode_fleet_broadcast": dec_fleet,
         "broadcast_instant": full,
         "deliveries": delivered,
     }
@@ -201,6 +216,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, metavar="PATH", help="also write the figures here")
     args = parser.parse_args(argv)
     figures: dict[str, dict[str, float]] = {}
+    figures["load_average_start"] = dict(
+        zip(("1min", "5min", "15min"), os.getloadavg(), strict=True)
+    )
     repeats = args.repeats or (1 if args.quick else 3)
     cases = [
         ("ring16-kinematic", ring16("kinematic", 30.0 if args.quick else 120.0)),
@@ -227,7 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         figures[f"codec_{label.strip()}"] = t
         print(
             f"codec {label}: encode {t['encode']:8.0f} msg/s, decode {t['decode']:8.0f} msg/s "
-            f"(byte-stream parser {t['decode_stream']:8.0f}), "
+            f"(byte-stream parser {t['decode_stream']:8.0f}, fleet broadcast "
+            f"{t['decode_fleet_broadcast']:8.0f}), "
             f"broadcast instant {t['broadcast_instant']:8.0f} msg/s "
             f"= {t['deliveries']:8.0f} deliveries/s"
         )
@@ -238,6 +257,11 @@ def main(argv: list[str] | None = None) -> int:
         f"live stream (--mavlink-out, unpaced) on ring16-kinematic: CPU without "
         f"{o['plain_cpu']:7.2f} s, with {o['streamed_cpu']:7.2f} s, "
         f"ratio {o['streamed_cpu'] / o['plain_cpu']:5.2f}"
+    )
+    figures["load_average_end"] = dict(zip(("1min", "5min", "15min"), os.getloadavg(), strict=True))
+    print(
+        f"load average (1, 5, 15 min): start {tuple(figures['load_average_start'].values())}, "
+        f"end {tuple(figures['load_average_end'].values())}"
     )
     if args.json is not None:
         args.json.write_text(json.dumps(figures, indent=2), encoding="utf-8")
