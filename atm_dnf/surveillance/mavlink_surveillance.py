@@ -21,6 +21,15 @@ One broadcast instant (every ``physics_hz / rate_hz`` ticks):
    :class:`~atm_dnf.surveillance.report_store.ReportStore` (counted, refusals
    reported as events: all in the Receiver).
 
+The common case, unsigned and without jitter (the defaults), takes one array
+path through steps 2-4: the whole broadcast instant is decoded into one
+:class:`~atm_dnf.surveillance.codec.FleetBroadcast` (pymavlink's tables read
+the payloads without building message objects), travels as one queue entry
+with its (sender, receiver) delivery mask, and is stored at every receiver in
+one vectorised update. Anything unusual (a packet that is not plain, a
+mismatched identity) falls back to the general path; the results are the
+same (tested against ``decode_per_receiver=True``).
+
 Because verification and decoding are stateless and the replay rule is per
 receiver, this equals parsing every copy with a separate pymavlink decoder per
 receiver (``decode_per_receiver=True``, kept as the reference and tested

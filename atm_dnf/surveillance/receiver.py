@@ -9,7 +9,10 @@ happens to a datagram is decided here and nowhere else:
 
 1. **decode** (:meth:`Receiver.decode`): parse, CRC, signature verification
    with the scenario key (no timestamp rule) and geodesy, once per datagram
-   for all receivers; raw bytes go through the byte-stream parser;
+   for all receivers; raw bytes go through the byte-stream parser. A plain,
+   unsigned fleet broadcast instant is decoded into arrays instead
+   (:meth:`Receiver.decode_fleet`) and stored at all receivers at once
+   (:meth:`Receiver.receive_fleet`);
 2. **signing check** per receiver (:meth:`Receiver.receive`): its own replay
    rule (:class:`~atm_dnf.surveillance.signing.ReplayGuard`) on the signed
    reports;
