@@ -16,7 +16,8 @@ from atm_dnf.dynamics.kinematic import KinematicModel
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.scenario.model import BurstLoss, IntruderSpec, SurveillanceSettings
 from atm_dnf.state import Commands, FleetState
-from atm_dnf.surveillance.codec import FleetBroadcast, position_quantisation_bound_m
+from atm_dnf.surveillance.codec import position_quantisation_bound_m
+from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
 from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
 
 FRAME = LocalFrame(37.62, -122.38, 3000.0)

@@ -213,7 +213,7 @@ def test_plain_unpacking_reads_what_pymavlink_decodes(message):
     """unpack_plain gives pymavlink decode's field values for the broadcast's packets (with
     trimmed trailing zeros too) and refuses, so that pymavlink decides, every packet it does
     not read exactly: signed, corrupted, truncated, MAVLink 1, other message types."""
-    from atm_dnf.surveillance.codec import unpack_plain
+    from atm_dnf.surveillance.fleet_broadcast import unpack_plain
 
     pos, vel, att = _states(3000.0, 60.0)
     att[::4] = 0.0  # ATTITUDE payloads trimmed to their timestamp

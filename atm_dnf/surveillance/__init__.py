@@ -7,7 +7,7 @@ Vocabulary (one name, one thing, inside this package):
   the scenario frame.
 * **state update** (:class:`~atm_dnf.surveillance.codec.StateUpdate`): the
   reports of one datagram about one sender, merged.
-* **fleet broadcast** (:class:`~atm_dnf.surveillance.codec.FleetBroadcast`):
+* **fleet broadcast** (:class:`~atm_dnf.surveillance.fleet_broadcast.FleetBroadcast`):
   the state updates of one broadcast instant of the fleet, as arrays (the
   fast path of unsigned, unjittered broadcasts).
 * **report store** (:class:`~atm_dnf.surveillance.report_store.ReportStore`):

@@ -49,7 +49,6 @@ ADSB_VEHICLE. :func:`position_quantisation_bound_m` gives the number.
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -524,7 +523,7 @@ def interpret(
 
 
 @dataclass(frozen=True)
-class _PositionFields:
+class PositionFields:
     """Decoded position messages as arrays (ADSB_VEHICLE rows first), M = rows.
 
     ``ok`` (M,) bool: physically possible and flagged valid; ``position_m``,
@@ -538,7 +537,7 @@ class _PositionFields:
     t_gpi_s: FloatArray
 
 
-def _position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) -> _PositionFields:
+def position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) -> PositionFields:
     """Decoded position fields as SI arrays (vectorised).
 
     Parameters
@@ -572,7 +571,7 @@ def _position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) -
     vel[n_a:, 0] = fields.cmps_to_mps(g[:, 4])
     vel[n_a:, 1] = fields.cmps_to_mps(g[:, 5])
     vel[n_a:, 2] = fields.gpi_vz_to_down(g[:, 6])
-    return _PositionFields(ok, ned, vel, fields.ms_to_s(g[:, 7]))
+    return PositionFields(ok, ned, vel, fields.ms_to_s(g[:, 7]))
 
 
 def _position_reports(
@@ -593,7 +592,7 @@ def _position_reports(
         [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for _, _, m in gpi],
         dtype=np.int64,
     ).reshape(n_g, 8)
-    pf = _position_fields(a, g, frame)
+    pf = position_fields(a, g, frame)
     out: list[Report | None] = []
     for k, (_, _, msg) in enumerate([*adsb, *gpi]):
         if not pf.ok[k]:
@@ -613,159 +612,6 @@ def _position_reports(
             )
         )
     return out
-
-
-@dataclass(frozen=True)
-class FleetBroadcast:
-    """One broadcast instant of M fleet transmitters, decoded as arrays.
-
-    What :func:`interpret` and :func:`merge_reports` make of datagrams that
-    are each exactly an ATTITUDE and a position message of one system id, all
-    well formed, as arrays (the same numbers): the fast path of the fleet's
-    ordinary broadcasts.
-
-    Attributes
-    ----------
-    system_id : ndarray of int, shape (M,)
-    icao : ndarray of int, shape (M,)
-        ICAO address of ADSB_VEHICLE, -1 for GLOBAL_POSITION_INT.
-    t_position_s, t_attitude_s : ndarray, shape (M,)
-        Measurement times [s] (ADSB_VEHICLE takes the ATTITUDE's).
-    position_m, velocity_mps : ndarray, shape (M, 3)
-        NED [m], [m/s].
-    attitude_rad : ndarray, shape (M, 3)
-        (bank, elevation, azimuth) [rad].
-    """
-
-    system_id: np.ndarray
-    icao: np.ndarray
-    t_position_s: FloatArray
-    position_m: FloatArray
-    velocity_mps: FloatArray
-    t_attitude_s: FloatArray
-    attitude_rad: FloatArray
-
-    REPORTS_PER_DATAGRAM = 2
-
-
-_ATTITUDE = common.MAVLink_attitude_message
-_ADSB = common.MAVLink_adsb_vehicle_message
-_GPI = common.MAVLink_global_position_int_message
-_PLAIN_TYPES: dict[int, Any] = {cls.id: cls for cls in (_ATTITUDE, _ADSB, _GPI)}
-
-
-def _wire_index(cls: Any, names: Sequence[str]) -> list[int]:
-    """Positions of the fields ``names`` in a message's payload (wire) order."""
-    return [cls.ordered_fieldnames.index(n) for n in names]
-
-
-_ATT_T, _ATT_ROLL, _ATT_PITCH, _ATT_YAW = _wire_index(
-    _ATTITUDE, ["time_boot_ms", "roll", "pitch", "yaw"]
-)
-_ADSB_COLUMNS = _wire_index(
-    _ADSB, ["lat", "lon", "altitude", "heading", "hor_velocity", "ver_velocity", "flags"]
-)
-_ADSB_ICAO = _wire_index(_ADSB, ["ICAO_address"])[0]
-_GPI_COLUMNS = _wire_index(_GPI, ["lat", "lon", "alt", "hdg", "vx", "vy", "vz", "time_boot_ms"])
-_V2_UNSIGNED_OVERHEAD = 12  # header 10 + CRC 2 bytes
-
-
-@dataclass(frozen=True)
-class PlainPacket:
-    """An unsigned MAVLink 2 packet of ATTITUDE, ADSB_VEHICLE or GLOBAL_POSITION_INT.
-
-    Attributes
-    ----------
-    system_id, msg_id : int
-    values : tuple
-        The payload's fields in wire order (pymavlink's ``unpacker`` of the type).
-    """
-
-    system_id: int
-    msg_id: int
-    values: tuple[Any, ...]
-
-
-def unpack_plain(packet: bytes) -> PlainPacket | None:
-    """What pymavlink's ``decode`` reads from a plain packet, without building a message.
-
-    The same steps with pymavlink's own tables (``crc_extra``, ``unpacker``,
-    ``x25crc``): length, CRC with the type's extra byte, payload zero-padded
-    to the unpacker's size (MAVLink 2 trims trailing zeros). None for
-    anything else (signed, MAVLink 1, other types, bad length or CRC): the
-    caller then decodes the packet with pymavlink.
-    """
-    if len(packet) < _V2_UNSIGNED_OVERHEAD or packet[0] != common.PROTOCOL_MARKER_V2:
-        return None
-    if packet[2] != 0 or packet[1] != len(packet) - _V2_UNSIGNED_OVERHEAD:
-        return None
-    msg_id = packet[7] | packet[8] << 8 | packet[9] << 16
-    cls = _PLAIN_TYPES.get(msg_id)
-    if cls is None:
-        return None
-    crc = common.x25crc(packet[1:-2] + bytes((cls.crc_extra,)))
-    if crc.crc != packet[-2] | packet[-1] << 8:
-        return None
-    payload = packet[10:-2].ljust(cls.unpacker.size, b"\0")[: cls.unpacker.size]
-    return PlainPacket(packet[5], msg_id, cls.unpacker.unpack(payload))
-
-
-def interpret_fleet(
-    batches: Sequence[Sequence[PlainPacket]], frame: LocalFrame | NedMap
-) -> FleetBroadcast | None:
-    """:func:`interpret` + :func:`merge_reports` of plain fleet datagrams, as arrays.
-
-    Returns None unless every batch is [ATTITUDE, position message] of one
-    system id, every position message of one type, and nothing would be
-    rejected as malformed; the caller then takes the general path.
-    """
-    m = len(batches)
-    if m == 0:
-        return None
-    att_rows: list[tuple[float, float, float]] = []
-    t_att: list[int] = []
-    sysids: list[int] = []
-    positions: list[tuple[Any, ...]] = []
-    kind = batches[0][-1].msg_id if batches[0] else -1
-    if kind not in (_ADSB.id, _GPI.id):
-        return None
-    for batch in batches:
-        if len(batch) != 2:
-            return None
-        att, pos = batch
-        if att.msg_id != _ATTITUDE.id or pos.msg_id != kind or pos.system_id != att.system_id:
-            return None
-        v = att.values
-        angles = (v[_ATT_ROLL], v[_ATT_PITCH], v[_ATT_YAW])
-        if not all(math.isfinite(a) and abs(a) <= MAX_ABS_ANGLE_RAD for a in angles):
-            return None
-        att_rows.append(angles)
-        t_att.append(v[_ATT_T])
-        sysids.append(att.system_id)
-        positions.append(pos.values)
-    is_adsb = kind == _ADSB.id
-    columns = operator.itemgetter(*(_ADSB_COLUMNS if is_adsb else _GPI_COLUMNS))
-    table = np.array([columns(v) for v in positions], dtype=np.int64)
-    empty_a, empty_g = np.zeros((0, 7), dtype=np.int64), np.zeros((0, 8), dtype=np.int64)
-    pf = (
-        _position_fields(table, empty_g, frame)
-        if is_adsb
-        else _position_fields(empty_a, table, frame)
-    )
-    if not pf.ok.all():
-        return None
-    t_attitude = np.array(t_att, dtype=np.int64) / fields.MS_PER_S
-    return FleetBroadcast(
-        system_id=np.array(sysids, dtype=np.int64),
-        icao=np.array([v[_ADSB_ICAO] for v in positions], dtype=np.int64)
-        if is_adsb
-        else np.full(m, -1, dtype=np.int64),
-        t_position_s=t_attitude if is_adsb else pf.t_gpi_s,
-        position_m=pf.position_m,
-        velocity_mps=pf.velocity_mps,
-        t_attitude_s=t_attitude,
-        attitude_rad=np.array(att_rows, dtype=float),
-    )
 
 
 @dataclass(frozen=True)

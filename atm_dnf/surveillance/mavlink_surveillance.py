@@ -23,7 +23,7 @@ One broadcast instant (every ``physics_hz / rate_hz`` ticks):
 
 The common case, unsigned and without jitter (the defaults), takes one array
 path through steps 2-4: the whole broadcast instant is decoded into one
-:class:`~atm_dnf.surveillance.codec.FleetBroadcast` (pymavlink's tables read
+:class:`~atm_dnf.surveillance.fleet_broadcast.FleetBroadcast` (pymavlink's tables read
 the payloads without building message objects), travels as one queue entry
 with its (sender, receiver) delivery mask, and is stored at every receiver in
 one vectorised update. Anything unusual (a packet that is not plain, a
@@ -63,11 +63,11 @@ from atm_dnf.surveillance.codec import (
     POSITION_MESSAGES,
     Broadcaster,
     Datagram,
-    FleetBroadcast,
     Identity,
     StateUpdate,
     position_quantisation_bound_m,
 )
+from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
 from atm_dnf.surveillance.heartbeat import HEARTBEAT_HZ, HeartbeatBeacon
 from atm_dnf.surveillance.intruders import Intruder
 from atm_dnf.surveillance.receiver import Decoded, Receiver

@@ -46,14 +46,16 @@ from atm_dnf.geodesy import LocalFrame
 from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.surveillance.codec import (
     Datagram,
-    FleetBroadcast,
     NedMap,
-    PlainPacket,
     Report,
     StateUpdate,
     interpret,
-    interpret_fleet,
     merge_reports,
+)
+from atm_dnf.surveillance.fleet_broadcast import (
+    FleetBroadcast,
+    PlainPacket,
+    interpret_fleet,
     unpack_plain,
 )
 from atm_dnf.surveillance.report_store import ReportStore
@@ -215,7 +217,7 @@ class Receiver:
     def decode_fleet(self, datagrams: Sequence[Datagram]) -> FleetBroadcast | list[Decoded]:
         """:meth:`decode` of one fleet broadcast instant, as arrays where that is exact.
 
-        Returns a :class:`~atm_dnf.surveillance.codec.FleetBroadcast` when no key is
+        Returns a :class:`~atm_dnf.surveillance.fleet_broadcast.FleetBroadcast` when no key is
         set (no replay rule to apply per receiver), every packet verifies and every
         datagram is a plain ATTITUDE + position message of its sender (each receiver
         would then store exactly these values); otherwise the :class:`Decoded`

@@ -31,8 +31,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
-from atm_dnf.surveillance.codec import FleetBroadcast, StateUpdate
+from atm_dnf.surveillance.codec import StateUpdate
 from atm_dnf.surveillance.fields import icao_address
+from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
 
 # Rejection reasons decided by the store
 OWN_ID = "own_system_id"

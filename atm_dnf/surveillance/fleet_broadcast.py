@@ -1,0 +1,186 @@
+"""One fleet broadcast instant decoded into arrays: the fast path of plain broadcasts.
+
+Where it sits: :meth:`atm_dnf.surveillance.receiver.Receiver.decode_fleet` tries
+this path for the datagrams of one broadcast instant of the fleet when no key
+is set; anything it does not read exactly goes back to the general path
+(pymavlink's ``decode``, :func:`~atm_dnf.surveillance.codec.interpret`,
+:func:`~atm_dnf.surveillance.codec.merge_reports`), which gives the same numbers.
+
+* :func:`unpack_plain` reads an unsigned MAVLink 2 ATTITUDE, ADSB_VEHICLE or
+  GLOBAL_POSITION_INT packet with pymavlink's own tables (``crc_extra``,
+  ``unpacker``, ``x25crc``) without building a message object;
+* :func:`interpret_fleet` turns the packets of M datagrams, each an ATTITUDE
+  and a position message of one sender, into one :class:`FleetBroadcast`
+  (arrays of shape (M,) and (M, 3)), through the same field conversions as
+  the general path (:func:`~atm_dnf.surveillance.codec.position_fields`).
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import common
+
+from atm_dnf.geodesy import LocalFrame
+from atm_dnf.state import FloatArray
+from atm_dnf.surveillance import fields
+from atm_dnf.surveillance.codec import MAX_ABS_ANGLE_RAD, NedMap, position_fields
+
+
+@dataclass(frozen=True)
+class FleetBroadcast:
+    """One broadcast instant of M fleet transmitters, decoded as arrays.
+
+    What :func:`~atm_dnf.surveillance.codec.interpret` and
+    :func:`~atm_dnf.surveillance.codec.merge_reports` make of datagrams that
+    are each exactly an ATTITUDE and a position message of one system id, all
+    well formed, as arrays (the same numbers): the fast path of the fleet's
+    ordinary broadcasts.
+
+    Attributes
+    ----------
+    system_id : ndarray of int, shape (M,)
+    icao : ndarray of int, shape (M,)
+        ICAO address of ADSB_VEHICLE, -1 for GLOBAL_POSITION_INT.
+    t_position_s, t_attitude_s : ndarray, shape (M,)
+        Measurement times [s] (ADSB_VEHICLE takes the ATTITUDE's).
+    position_m, velocity_mps : ndarray, shape (M, 3)
+        NED [m], [m/s].
+    attitude_rad : ndarray, shape (M, 3)
+        (bank, elevation, azimuth) [rad].
+    """
+
+    system_id: np.ndarray
+    icao: np.ndarray
+    t_position_s: FloatArray
+    position_m: FloatArray
+    velocity_mps: FloatArray
+    t_attitude_s: FloatArray
+    attitude_rad: FloatArray
+
+    REPORTS_PER_DATAGRAM = 2
+
+
+_ATTITUDE = common.MAVLink_attitude_message
+_ADSB = common.MAVLink_adsb_vehicle_message
+_GPI = common.MAVLink_global_position_int_message
+_PLAIN_TYPES: dict[int, Any] = {cls.id: cls for cls in (_ATTITUDE, _ADSB, _GPI)}
+
+
+def _wire_index(cls: Any, names: Sequence[str]) -> list[int]:
+    """Positions of the fields ``names`` in a message's payload (wire) order."""
+    return [cls.ordered_fieldnames.index(n) for n in names]
+
+
+_ATT_T, _ATT_ROLL, _ATT_PITCH, _ATT_YAW = _wire_index(
+    _ATTITUDE, ["time_boot_ms", "roll", "pitch", "yaw"]
+)
+_ADSB_COLUMNS = _wire_index(
+    _ADSB, ["lat", "lon", "altitude", "heading", "hor_velocity", "ver_velocity", "flags"]
+)
+_ADSB_ICAO = _wire_index(_ADSB, ["ICAO_address"])[0]
+_GPI_COLUMNS = _wire_index(_GPI, ["lat", "lon", "alt", "hdg", "vx", "vy", "vz", "time_boot_ms"])
+_V2_UNSIGNED_OVERHEAD = 12  # header 10 + CRC 2 bytes
+
+
+@dataclass(frozen=True)
+class PlainPacket:
+    """An unsigned MAVLink 2 packet of ATTITUDE, ADSB_VEHICLE or GLOBAL_POSITION_INT.
+
+    Attributes
+    ----------
+    system_id, msg_id : int
+    values : tuple
+        The payload's fields in wire order (pymavlink's ``unpacker`` of the type).
+    """
+
+    system_id: int
+    msg_id: int
+    values: tuple[Any, ...]
+
+
+def unpack_plain(packet: bytes) -> PlainPacket | None:
+    """What pymavlink's ``decode`` reads from a plain packet, without building a message.
+
+    The same steps with pymavlink's own tables (``crc_extra``, ``unpacker``,
+    ``x25crc``): length, CRC with the type's extra byte, payload zero-padded
+    to the unpacker's size (MAVLink 2 trims trailing zeros). None for
+    anything else (signed, MAVLink 1, other types, bad length or CRC): the
+    caller then decodes the packet with pymavlink.
+    """
+    if len(packet) < _V2_UNSIGNED_OVERHEAD or packet[0] != common.PROTOCOL_MARKER_V2:
+        return None
+    if packet[2] != 0 or packet[1] != len(packet) - _V2_UNSIGNED_OVERHEAD:
+        return None
+    msg_id = packet[7] | packet[8] << 8 | packet[9] << 16
+    cls = _PLAIN_TYPES.get(msg_id)
+    if cls is None:
+        return None
+    crc = common.x25crc(packet[1:-2] + bytes((cls.crc_extra,)))
+    if crc.crc != packet[-2] | packet[-1] << 8:
+        return None
+    payload = packet[10:-2].ljust(cls.unpacker.size, b"\0")[: cls.unpacker.size]
+    return PlainPacket(packet[5], msg_id, cls.unpacker.unpack(payload))
+
+
+def interpret_fleet(
+    batches: Sequence[Sequence[PlainPacket]], frame: LocalFrame | NedMap
+) -> FleetBroadcast | None:
+    """``interpret`` + ``merge_reports`` (codec) of plain fleet datagrams, as arrays.
+
+    Returns None unless every batch is [ATTITUDE, position message] of one
+    system id, every position message of one type, and nothing would be
+    rejected as malformed; the caller then takes the general path.
+    """
+    m = len(batches)
+    if m == 0:
+        return None
+    att_rows: list[tuple[float, float, float]] = []
+    t_att: list[int] = []
+    sysids: list[int] = []
+    positions: list[tuple[Any, ...]] = []
+    kind = batches[0][-1].msg_id if batches[0] else -1
+    if kind not in (_ADSB.id, _GPI.id):
+        return None
+    for batch in batches:
+        if len(batch) != 2:
+            return None
+        att, pos = batch
+        if att.msg_id != _ATTITUDE.id or pos.msg_id != kind or pos.system_id != att.system_id:
+            return None
+        v = att.values
+        angles = (v[_ATT_ROLL], v[_ATT_PITCH], v[_ATT_YAW])
+        if not all(math.isfinite(a) and abs(a) <= MAX_ABS_ANGLE_RAD for a in angles):
+            return None
+        att_rows.append(angles)
+        t_att.append(v[_ATT_T])
+        sysids.append(att.system_id)
+        positions.append(pos.values)
+    is_adsb = kind == _ADSB.id
+    columns = operator.itemgetter(*(_ADSB_COLUMNS if is_adsb else _GPI_COLUMNS))
+    table = np.array([columns(v) for v in positions], dtype=np.int64)
+    empty_a, empty_g = np.zeros((0, 7), dtype=np.int64), np.zeros((0, 8), dtype=np.int64)
+    pf = (
+        position_fields(table, empty_g, frame)
+        if is_adsb
+        else position_fields(empty_a, table, frame)
+    )
+    if not pf.ok.all():
+        return None
+    t_attitude = np.array(t_att, dtype=np.int64) / fields.MS_PER_S
+    return FleetBroadcast(
+        system_id=np.array(sysids, dtype=np.int64),
+        icao=np.array([v[_ADSB_ICAO] for v in positions], dtype=np.int64)
+        if is_adsb
+        else np.full(m, -1, dtype=np.int64),
+        t_position_s=t_attitude if is_adsb else pf.t_gpi_s,
+        position_m=pf.position_m,
+        velocity_mps=pf.velocity_mps,
+        t_attitude_s=t_attitude,
+        attitude_rad=np.array(att_rows, dtype=float),
+    )
