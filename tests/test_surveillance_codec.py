@@ -192,3 +192,87 @@ def test_attitude_rates_are_the_angle_rates_between_broadcasts():
     expected = [0.1 / 0.5, -0.05 / 0.5, (2 * np.pi - 6.2) / 0.5]
     got = [rates[1].rollspeed, rates[1].pitchspeed, rates[1].yawspeed]
     np.testing.assert_allclose(got, expected, rtol=FLOAT32_REL, atol=1e-6)
+
+
+@pytest.mark.parametrize("scale_m", [1.0, 3_000.0, 300_000.0])
+def test_ned_map_is_the_frames_map_bit_for_bit(scale_m):
+    """NedMap (constants computed once) gives exactly the bits of LocalFrame.geodetic_to_ned,
+    so encoded fields and decoded positions do not depend on which one is used."""
+    from atm_dnf.surveillance.codec import NedMap
+
+    rng = np.random.default_rng(11)
+    ned = rng.normal(0.0, 1.0, (N, 3)) * np.array([scale_m, scale_m, min(scale_m, 3000.0)])
+    lat, lon, h = FRAME.ned_to_geodetic(ned)
+    assert np.array_equal(
+        NedMap(FRAME).geodetic_to_ned(lat, lon, h), FRAME.geodetic_to_ned(lat, lon, h)
+    )
+
+
+@pytest.mark.parametrize("message", [ADSB_VEHICLE, GLOBAL_POSITION_INT])
+def test_plain_unpacking_reads_what_pymavlink_decodes(message):
+    """unpack_plain gives pymavlink decode's field values for the broadcast's packets (with
+    trimmed trailing zeros too) and refuses, so that pymavlink decides, every packet it does
+    not read exactly: signed, corrupted, truncated, MAVLink 1, other message types."""
+    from atm_dnf.surveillance.fleet_broadcast import unpack_plain
+
+    pos, vel, att = _states(3000.0, 60.0)
+    att[::4] = 0.0  # ATTITUDE payloads trimmed to their timestamp
+    rates = np.zeros((N, 3))
+    rates[1::2] = 0.3
+    ids = [Identity.for_aircraft(k + 1, f"A{k + 1}") for k in range(N)]
+    coder = Broadcaster(ids, FRAME, message)
+    datagrams = coder.encode(4.0, range(N), pos, vel, att, rates)
+    decoder = common.MAVLink(None)
+    for packet in (p for d in datagrams for p in d.packets):
+        plain = unpack_plain(packet)
+        msg = decoder.decode(bytearray(packet))
+        assert plain is not None
+        assert (plain.system_id, plain.msg_id) == (msg.get_srcSystem(), msg.get_msgId())
+        expected = [getattr(msg, name) for name in type(msg).ordered_fieldnames]
+        got = [v.rstrip(b"\0").decode() if isinstance(v, bytes) else v for v in plain.values]
+        assert got == expected
+    packet = datagrams[0].packets[1]
+    corrupted = packet[:12] + bytes([packet[12] ^ 1]) + packet[13:]
+    signed = SecureMAVLink(1, 1, key=bytes(32), sign_outgoing=True).pack(
+        common.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+    )
+    mavlink1 = common.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0).pack(
+        common.MAVLink(None), force_mavlink1=True
+    )
+    heartbeat = SecureMAVLink(1, 1).pack(common.MAVLink_heartbeat_message(1, 8, 0, 0, 4, 3))
+    for bad in (corrupted, packet[:-1], signed, mavlink1, heartbeat, b""):
+        assert unpack_plain(bad) is None
+
+
+def _reference_inverse(frame, ned):
+    """The encoder's fixed point written plainly on LocalFrame.geodetic_to_ned."""
+    from atm_dnf.geodesy import WGS84_A_M, WGS84_E2
+    from atm_dnf.surveillance.codec import INVERSE_MAX_STEPS, INVERSE_TOL_M
+
+    h = frame.h0_m - ned[:, 2]
+    lat = np.full(len(ned), frame.lat0_deg)
+    lon = np.full(len(ned), frame.lon0_deg)
+    res = ned[:, :2].copy()
+    for _ in range(INVERSE_MAX_STEPS):
+        s = np.sin(np.radians(lat))
+        w = np.sqrt(1.0 - WGS84_E2 * s * s)
+        meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3
+        prime_cos = WGS84_A_M / w * np.cos(np.radians(lat))
+        lat = lat + np.degrees(res[:, 0] / meridian)
+        lon = lon + np.degrees(res[:, 1] / prime_cos)
+        res = ned[:, :2] - frame.geodetic_to_ned(lat, lon, h)[:, :2]
+        if np.all(np.abs(res) < INVERSE_TOL_M):
+            break
+    return lat, lon, h
+
+
+@pytest.mark.parametrize("scale_m", [1.0, 3_000.0, 50_000.0])
+def test_encoder_inverse_is_the_plain_fixed_point_bit_for_bit(scale_m):
+    """Sharing the forward map's terms with the next Jacobian changes no bit of the result
+    (the fields, hence the tlog, are those of the plain fixed point)."""
+    from atm_dnf.surveillance.codec import ned_to_geodetic
+
+    rng = np.random.default_rng(5)
+    ned = rng.normal(0.0, 1.0, (N, 3)) * np.array([scale_m, scale_m, min(scale_m, 3000.0)])
+    for got, want in zip(ned_to_geodetic(FRAME, ned), _reference_inverse(FRAME, ned), strict=True):
+        assert np.array_equal(got, want)

@@ -19,13 +19,22 @@ What the messages carry:
 * GLOBAL_POSITION_INT (option): time_boot_ms, lat/lon, altitude MSL and above
   the scenario origin [mm], vx/vy/vz [cm/s, int16, NED so vz positive DOWN],
   heading [cdeg].
-* ATTITUDE (always): time_boot_ms, roll/pitch/yaw = the paper's (bank,
-  elevation, azimuth) of the body [rad, float32]; rollspeed, pitchspeed,
-  yawspeed = the rates of those same angles [rad/s, float32], derived by
-  each transmitter's encoder as the backward difference between its
-  consecutive broadcasts (angle differences wrapped to (-pi, pi]; 0 at its
-  first broadcast). In the project's convention, as the angles are, not body
-  rates p, q, r; the flight models' own rates are not plumbed to the encoder.
+* ATTITUDE (always): time_boot_ms, roll/pitch/yaw = the state's (bank,
+  elevation, azimuth) [rad, float32]; rollspeed, pitchspeed, yawspeed = the
+  body rates (p, q, r) the flight model gives (``FleetState.body_rates()``)
+  [rad/s, float32], as MAVLink defines them. The kinematic model's angles are
+  a 3-2-1 (yaw, pitch, roll) body attitude (psi = azimuth, theta = elevation,
+  phi = bank: the forward axis is J of eq. (1)) and its p, q, r are the
+  kinematic relation applied to its Euler-angle rates omega, so angles and
+  rates agree. JSBSim's angles are bank, flight-path angle and course (the
+  direction of the velocity, which is what the planner uses: pitch and
+  heading differ from them by the angles of attack and sideslip) while its
+  rates are the airframe's body rates (``velocities/p-rad_sec`` ...):
+  rollspeed is not the rate of the sent roll in a climbing turn. A state
+  without body rates (an intruder's claimed state, a hand-built FleetState)
+  sends the rates of its sent angles instead, the backward difference between
+  a transmitter's consecutive broadcasts (angle differences wrapped to
+  (-pi, pi]; 0 at its first broadcast).
 
 ``time_boot_ms`` is the simulated time since the start of the run: every
 aircraft "boots" at t = 0 (a common GNSS time base), so a receiver can age
@@ -47,7 +56,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common
 
-from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame
+from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame, geodetic_to_ecef
 from atm_dnf.state import FloatArray
 from atm_dnf.surveillance import fields
 from atm_dnf.surveillance.signing import (
@@ -99,8 +108,43 @@ INVERSE_TOL_M = 1e-6  # [m] residual of the inverse: far below the 5.5 mm half-L
 INVERSE_MAX_STEPS = 8
 
 
+class NedMap:
+    """:meth:`LocalFrame.geodetic_to_ned` with the frame's rotation and origin computed once.
+
+    The same operations on the same values as the frame's own method (so the
+    same bits, tested), without recomputing the ECEF origin and the rotation at
+    every call: the encoder calls it three times per broadcast, the decoder once.
+
+    Parameters
+    ----------
+    frame : LocalFrame
+        Scenario NED frame.
+    """
+
+    def __init__(self, frame: LocalFrame) -> None:
+        self.frame = frame
+        self.h0_m = frame.h0_m
+        self._rotation_t = frame._rotation().T
+        self._origin = frame._origin_ecef()
+
+    def geodetic_to_ned(
+        self, lat_deg: FloatArray, lon_deg: FloatArray, h_m: FloatArray
+    ) -> FloatArray:
+        """Geodetic [deg, deg, m], shape (M,) each -> local NED [m], shape (M, 3)."""
+        h = np.asarray(h_m, dtype=float)
+        ned = self.ecef_to_ned(geodetic_to_ecef(lat_deg, lon_deg, np.zeros_like(h)))
+        ned[..., 2] = -(h - self.h0_m)
+        return ned
+
+    def ecef_to_ned(self, ecef_m: FloatArray) -> FloatArray:
+        """ECEF [m], shape (M, 3) -> the frame's tangent-plane (north, east, down) [m]
+        (down along the plane's normal, before :meth:`geodetic_to_ned` replaces it)."""
+        ned: FloatArray = (ecef_m - self._origin) @ self._rotation_t
+        return ned
+
+
 def ned_to_geodetic(
-    frame: LocalFrame, ned_m: FloatArray
+    frame: LocalFrame, ned_m: FloatArray, to_ned: NedMap | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Inverse of ``frame.geodetic_to_ned`` (the decoder's map) to ``INVERSE_TOL_M``.
 
@@ -111,28 +155,46 @@ def ned_to_geodetic(
     often takes its 10 iterations: the cost of every broadcast). Falls back
     to ``frame.ned_to_geodetic`` if the steps have not converged.
 
+    The forward map is written out here (the operations of
+    :func:`atm_dnf.geodesy.geodetic_to_ecef` at zero height and of
+    :meth:`NedMap.geodetic_to_ned`, so the same bits) to share sin(lat),
+    cos(lat) and the radius term with the next step's Jacobian, which needs
+    them at the same latitudes.
+
     Parameters
     ----------
     ned_m : ndarray, shape (M, 3)
         NED positions [m].
+    to_ned : NedMap, optional
+        The forward map of ``frame`` with its constants (built if not given).
 
     Returns
     -------
     lat_deg, lon_deg, h_m : ndarray, shape (M,)
     """
+    maps = to_ned or NedMap(frame)
     ned = np.asarray(ned_m, dtype=float)
     h = frame.h0_m - ned[:, 2]
     lat = np.full(len(ned), frame.lat0_deg)
     lon = np.full(len(ned), frame.lon0_deg)
     res = ned[:, :2].copy()
+    s = np.sin(np.radians(lat))
+    w = np.sqrt(1.0 - WGS84_E2 * s * s)
+    n_cos = WGS84_A_M / w * np.cos(np.radians(lat))  # [m / rad of longitude]
     for _ in range(INVERSE_MAX_STEPS):
-        s = np.sin(np.radians(lat))
-        w = np.sqrt(1.0 - WGS84_E2 * s * s)
         meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3  # [m / rad]
-        prime_cos = WGS84_A_M / w * np.cos(np.radians(lat))  # [m / rad of longitude]
         lat = lat + np.degrees(res[:, 0] / meridian)
-        lon = lon + np.degrees(res[:, 1] / prime_cos)
-        res = ned[:, :2] - frame.geodetic_to_ned(lat, lon, h)[:, :2]
+        lon = lon + np.degrees(res[:, 1] / n_cos)
+        # forward map at (lat, lon, 0); its terms are the next step's Jacobian
+        lat_r, lon_r = np.radians(lat), np.radians(lon)
+        s, c = np.sin(lat_r), np.cos(lat_r)
+        w = np.sqrt(1.0 - WGS84_E2 * s * s)
+        n = WGS84_A_M / w  # [m] prime-vertical radius
+        n_cos = n * c
+        ecef = np.stack(
+            [n_cos * np.cos(lon_r), n_cos * np.sin(lon_r), n * (1.0 - WGS84_E2) * s], axis=-1
+        )
+        res = ned[:, :2] - maps.ecef_to_ned(ecef)[:, :2]
         if np.all(np.abs(res) < INVERSE_TOL_M):
             return lat, lon, h
     return frame.ned_to_geodetic(ned)
@@ -212,6 +274,7 @@ class Broadcaster:
         self.message = message
         self.epoch_unix_s = epoch_unix_s
         self.timestamp_offset_s = timestamp_offset_s
+        self._to_ned = NedMap(frame)
         self._links = [
             SecureMAVLink(ident.system_id, COMPONENT_ID, key=key, sign_outgoing=key is not None)
             for ident in self.identities
@@ -242,6 +305,7 @@ class Broadcaster:
         position_m: FloatArray,
         velocity_mps: FloatArray,
         attitude_rad: FloatArray,
+        body_rates_radps: FloatArray | None = None,
     ) -> list[Datagram]:
         """One datagram per transmitter in ``index``.
 
@@ -257,11 +321,17 @@ class Broadcaster:
             Velocities, NED [m/s].
         attitude_rad : ndarray, shape (M, 3)
             (bank, elevation, azimuth) of the body [rad].
+        body_rates_radps : ndarray, shape (M, 3), optional
+            Body rates (p, q, r) from the flight model [rad/s], sent as ATTITUDE's
+            rollspeed, pitchspeed, yawspeed; without them each transmitter sends
+            the rates of its sent angles since its previous broadcast
+            (:meth:`attitude_rates`).
         """
         m = len(index)
         if m == 0:
             return []
-        lat, lon, alt = ned_to_geodetic(self.frame, np.asarray(position_m, dtype=float))
+        pos = np.asarray(position_m, dtype=float)
+        lat, lon, alt = ned_to_geodetic(self.frame, pos, self._to_ned)
         lat_q = fields.lat_to_dege7(lat)
         lon_q = fields.lon_to_dege7(lon)
         alt_q = fields.m_to_mm(alt)
@@ -271,44 +341,72 @@ class Broadcaster:
         ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
         sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
         if self.message == ADSB_VEHICLE:
-            hor_q = fields.speed_to_cmps_u16(np.hypot(v[:, 0], v[:, 1]))
+            ground_speed = np.hypot(v[:, 0], v[:, 1])
+            hor_q = fields.speed_to_cmps_u16(ground_speed)
             ver_q = fields.adsb_ver_velocity(v[:, 2])
-            course = np.where(
-                np.hypot(v[:, 0], v[:, 1]) > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2]
-            )
+            course = np.where(ground_speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
             hdg = fields.azimuth_to_cdeg(course)
             sat = sat | hor_q.saturated | ver_q.saturated
+            # the fields of each row in the order of MAVLink_adsb_vehicle_message's
+            # arguments after ICAO_address (plain Python ints: numpy scalars pack slowly)
+            position_rows = zip(
+                lat_q.value.tolist(),
+                lon_q.value.tolist(),
+                alt_q.value.tolist(),
+                hdg.tolist(),
+                hor_q.value.tolist(),
+                ver_q.value.tolist(),
+                strict=True,
+            )
         else:
             vel_q = fields.velocity_to_cmps_i16(v)
-            rel_q = fields.m_to_mm(-np.asarray(position_m, dtype=float)[:, 2])
+            rel_q = fields.m_to_mm(-pos[:, 2])
             hdg = fields.azimuth_to_cdeg(att[:, 2])
             sat = sat | np.any(vel_q.saturated, axis=1) | rel_q.saturated
-        # plain Python ints and floats for pymavlink (numpy scalars are slow to pack)
-        lat_l, lon_l, alt_l = lat_q.value.tolist(), lon_q.value.tolist(), alt_q.value.tolist()
-        hdg_l, att_l, sat_l = hdg.tolist(), att.tolist(), sat.tolist()
-        if self.message == ADSB_VEHICLE:
-            hor_l, ver_l = hor_q.value.tolist(), ver_q.value.tolist()
-        else:
-            rel_l, vel_l = rel_q.value.tolist(), vel_q.value.tolist()
+            position_rows = zip(
+                lat_q.value.tolist(),
+                lon_q.value.tolist(),
+                alt_q.value.tolist(),
+                rel_q.value.tolist(),
+                *vel_q.value.T.tolist(),
+                hdg.tolist(),
+                strict=True,
+            )
+        adsb = self.message == ADSB_VEHICLE
+        attitude_msg = common.MAVLink_attitude_message
+        adsb_msg = common.MAVLink_adsb_vehicle_message
+        gpi_msg = common.MAVLink_global_position_int_message
+        given_rates = (
+            [None] * m
+            if body_rates_radps is None
+            else np.asarray(body_rates_radps, dtype=float).tolist()
+        )
         out: list[Datagram] = []
-        for row, k in enumerate(index):
+        for k, angles, rates, fields_row, saturated in zip(
+            index, att.tolist(), given_rates, position_rows, sat.tolist(), strict=True
+        ):
             link = self._links[k]
             ident = self.identities[k]
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
-            roll, pitch, yaw = att_l[row]
-            p, q, r = self.attitude_rates(k, t_s, att_l[row])
-            att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, p, q, r)
-            if self.message == ADSB_VEHICLE:
-                pos_msg: Any = common.MAVLink_adsb_vehicle_message(
+            roll, pitch, yaw = angles
+            if rates is None:
+                p, q, r = self.attitude_rates(k, t_s, angles)
+            else:
+                p, q, r = rates
+                self._previous_attitude[k] = (t_s, (roll, pitch, yaw))
+            att_msg = attitude_msg(t_ms, roll, pitch, yaw, p, q, r)
+            if adsb:
+                la, lo, al, hd, hor, ver = fields_row
+                pos_msg: Any = adsb_msg(
                     ident.icao,
-                    lat_l[row],
-                    lon_l[row],
+                    la,
+                    lo,
                     common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-                    alt_l[row],
-                    hdg_l[row],
-                    hor_l[row],
-                    ver_l[row],
+                    al,
+                    hd,
+                    hor,
+                    ver,
                     ident.callsign,
                     common.ADSB_EMITTER_TYPE_UAV,
                     0,
@@ -316,12 +414,9 @@ class Broadcaster:
                     0,
                 )
             else:
-                vx, vy, vz = vel_l[row]
-                pos_msg = common.MAVLink_global_position_int_message(
-                    t_ms, lat_l[row], lon_l[row], alt_l[row], rel_l[row], vx, vy, vz, hdg_l[row]
-                )
+                pos_msg = gpi_msg(t_ms, *fields_row)
             out.append(
-                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), sat_l[row])
+                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), saturated)
             )
         return out
 
@@ -368,7 +463,7 @@ def _signature_of(msg: Any) -> tuple[tuple[int, int, int], int] | None:
 
 
 def interpret(
-    batches: Sequence[Sequence[Any]], frame: LocalFrame
+    batches: Sequence[Sequence[Any]], frame: LocalFrame | NedMap
 ) -> tuple[list[list[Report]], list[list[Rejection]]]:
     """Turn accepted pymavlink messages into Reports (vectorised over all of them).
 
@@ -376,8 +471,8 @@ def interpret(
     ----------
     batches : sequence of sequences of pymavlink messages
         Usually one batch per datagram.
-    frame : LocalFrame
-        Scenario NED frame.
+    frame : LocalFrame or NedMap
+        Scenario NED frame (or its map with the constants computed once).
 
     Returns
     -------
@@ -427,24 +522,32 @@ def interpret(
     return [[r for r in batch if r is not None] for batch in slots], rejections
 
 
-def _position_reports(
-    adsb: list[tuple[int, int, Any]], gpi: list[tuple[int, int, Any]], frame: LocalFrame
-) -> list[Report | None]:
-    """Reports of the ADSB_VEHICLE then GLOBAL_POSITION_INT messages (None = malformed)."""
-    n_a, n_g = len(adsb), len(gpi)
-    if n_a + n_g == 0:
-        return []
-    a = np.array(
-        [
-            (m.lat, m.lon, m.altitude, m.heading, m.hor_velocity, m.ver_velocity, m.flags)
-            for _, _, m in adsb
-        ],
-        dtype=np.int64,
-    ).reshape(n_a, 7)
-    g = np.array(
-        [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for _, _, m in gpi],
-        dtype=np.int64,
-    ).reshape(n_g, 8)
+@dataclass(frozen=True)
+class PositionFields:
+    """Decoded position messages as arrays (ADSB_VEHICLE rows first), M = rows.
+
+    ``ok`` (M,) bool: physically possible and flagged valid; ``position_m``,
+    ``velocity_mps`` (M, 3) NED; ``t_gpi_s`` (G,) measurement times of the
+    GLOBAL_POSITION_INT rows [s].
+    """
+
+    ok: np.ndarray
+    position_m: FloatArray
+    velocity_mps: FloatArray
+    t_gpi_s: FloatArray
+
+
+def position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) -> PositionFields:
+    """Decoded position fields as SI arrays (vectorised).
+
+    Parameters
+    ----------
+    a : ndarray of int, shape (A, 7)
+        ADSB_VEHICLE ``lat, lon, altitude, heading, hor_velocity, ver_velocity, flags``.
+    g : ndarray of int, shape (G, 8)
+        GLOBAL_POSITION_INT ``lat, lon, alt, hdg, vx, vy, vz, time_boot_ms``.
+    """
+    n_a, n_g = len(a), len(g)
     lat = np.concatenate([a[:, 0], g[:, 0]])
     lon = np.concatenate([a[:, 1], g[:, 1]])
     alt = np.concatenate([a[:, 2], g[:, 2]])
@@ -468,10 +571,31 @@ def _position_reports(
     vel[n_a:, 0] = fields.cmps_to_mps(g[:, 4])
     vel[n_a:, 1] = fields.cmps_to_mps(g[:, 5])
     vel[n_a:, 2] = fields.gpi_vz_to_down(g[:, 6])
-    t_g = fields.ms_to_s(g[:, 7])
+    return PositionFields(ok, ned, vel, fields.ms_to_s(g[:, 7]))
+
+
+def _position_reports(
+    adsb: list[tuple[int, int, Any]], gpi: list[tuple[int, int, Any]], frame: LocalFrame | NedMap
+) -> list[Report | None]:
+    """Reports of the ADSB_VEHICLE then GLOBAL_POSITION_INT messages (None = malformed)."""
+    n_a, n_g = len(adsb), len(gpi)
+    if n_a + n_g == 0:
+        return []
+    a = np.array(
+        [
+            (m.lat, m.lon, m.altitude, m.heading, m.hor_velocity, m.ver_velocity, m.flags)
+            for _, _, m in adsb
+        ],
+        dtype=np.int64,
+    ).reshape(n_a, 7)
+    g = np.array(
+        [(m.lat, m.lon, m.alt, m.hdg, m.vx, m.vy, m.vz, m.time_boot_ms) for _, _, m in gpi],
+        dtype=np.int64,
+    ).reshape(n_g, 8)
+    pf = position_fields(a, g, frame)
     out: list[Report | None] = []
     for k, (_, _, msg) in enumerate([*adsb, *gpi]):
-        if not ok[k]:
+        if not pf.ok[k]:
             out.append(None)
             continue
         is_adsb = k < n_a
@@ -481,9 +605,9 @@ def _position_reports(
                 msg.get_srcComponent(),
                 msg.get_type(),
                 _signature_of(msg),
-                t_meas_s=None if is_adsb else float(t_g[k - n_a]),
-                position_m=ned[k],
-                velocity_mps=vel[k],
+                t_meas_s=None if is_adsb else float(pf.t_gpi_s[k - n_a]),
+                position_m=pf.position_m[k],
+                velocity_mps=pf.velocity_mps[k],
                 icao=int(msg.ICAO_address) if is_adsb else None,
             )
         )

@@ -9,7 +9,10 @@ happens to a datagram is decided here and nowhere else:
 
 1. **decode** (:meth:`Receiver.decode`): parse, CRC, signature verification
    with the scenario key (no timestamp rule) and geodesy, once per datagram
-   for all receivers; raw bytes go through the byte-stream parser;
+   for all receivers; raw bytes go through the byte-stream parser. A plain,
+   unsigned fleet broadcast instant is decoded into arrays instead
+   (:meth:`Receiver.decode_fleet`) and stored at all receivers at once
+   (:meth:`Receiver.receive_fleet`);
 2. **signing check** per receiver (:meth:`Receiver.receive`): its own replay
    rule (:class:`~atm_dnf.surveillance.signing.ReplayGuard`) on the signed
    reports;
@@ -35,13 +38,26 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.state import BoolArray, FloatArray
-from atm_dnf.surveillance.codec import Datagram, Report, StateUpdate, interpret, merge_reports
+from atm_dnf.surveillance.codec import (
+    Datagram,
+    NedMap,
+    Report,
+    StateUpdate,
+    interpret,
+    merge_reports,
+)
+from atm_dnf.surveillance.fleet_broadcast import (
+    FleetBroadcast,
+    PlainPacket,
+    interpret_fleet,
+    unpack_plain,
+)
 from atm_dnf.surveillance.report_store import ReportStore
 from atm_dnf.surveillance.signing import REPLAY, Rejection, ReplayGuard, SecureMAVLink
 from atm_dnf.surveillance.tracks import TrackTable
@@ -162,6 +178,7 @@ class Receiver:
         r = store.n_receivers
         self.store = store
         self.frame = frame
+        self._to_ned = NedMap(frame)  # the frame's map with its constants computed once
         self.key = key
         self.on_event = on_event
         self.slot_name = slot_name
@@ -194,8 +211,56 @@ class Receiver:
             parsed = [self._verifier.parse_datagram(d.data) for d in datagrams]
         else:
             parsed = [self._verifier.decode_packets(d.packets) for d in datagrams]
-        reports, bad = interpret([p[0] for p in parsed], self.frame)
+        reports, bad = interpret([p[0] for p in parsed], self._to_ned)
         return [Decoded(d, reports[k], parsed[k][1] + bad[k]) for k, d in enumerate(datagrams)]
+
+    def decode_fleet(self, datagrams: Sequence[Datagram]) -> FleetBroadcast | list[Decoded]:
+        """:meth:`decode` of one fleet broadcast instant, as arrays where that is exact.
+
+        Returns a :class:`~atm_dnf.surveillance.fleet_broadcast.FleetBroadcast` when no key is
+        set (no replay rule to apply per receiver), every packet verifies and every
+        datagram is a plain ATTITUDE + position message of its sender (each receiver
+        would then store exactly these values); otherwise the :class:`Decoded`
+        datagrams of the general path.
+        """
+        if self.decode_per_receiver or self.key is not None:
+            return self.decode(datagrams)
+        plain: list[list[PlainPacket]] = []
+        for d in datagrams:
+            row = [unpack_plain(p) for p in d.packets]
+            if any(p is None for p in row):
+                return self.decode(datagrams)
+            plain.append(cast(list[PlainPacket], row))
+        fleet = interpret_fleet(plain, self._to_ned)
+        if fleet is not None and self._plain_fleet(fleet, datagrams):
+            return fleet
+        return self.decode(datagrams)
+
+    def _plain_fleet(self, fleet: FleetBroadcast, datagrams: Sequence[Datagram]) -> bool:
+        """Every datagram says what its own fleet sender is (system id and ICAO address)."""
+        store = self.store
+        for sysid, icao, d in zip(
+            fleet.system_id.tolist(), fleet.icao.tolist(), datagrams, strict=True
+        ):
+            if sysid != d.system_id or store.fleet_slot(sysid) is None:
+                return False
+            if icao >= 0 and icao != store.expected_icao(sysid):
+                return False
+        return True
+
+    def receive_fleet(self, fleet: FleetBroadcast, to: BoolArray) -> None:
+        """Every receiver takes its copies of a plain fleet broadcast at once.
+
+        Parameters
+        ----------
+        fleet : FleetBroadcast
+            M datagrams (from :meth:`decode_fleet`).
+        to : ndarray of bool, shape (M, R)
+            ``[m, r]``: receiver r gets datagram m (never its own).
+        """
+        self.delivered += FleetBroadcast.REPORTS_PER_DATAGRAM * to.sum(axis=0)
+        slots = np.array([self.store.fleet_slot(s) for s in fleet.system_id.tolist()])
+        self.store.apply_fleet_arrays(slots, fleet, to)
 
     def decode_bytes(self, data: bytes) -> Decoded:
         """:meth:`decode` of raw bytes (one datagram off the air; never raises)."""
@@ -208,7 +273,7 @@ class Receiver:
         every packet it refuses."""
         if self.decode_per_receiver:
             messages, rejections = self._decoders[r].parse_datagram(decoded.datagram.data)
-            reports_b, bad = interpret([messages], self.frame)
+            reports_b, bad = interpret([messages], self._to_ned)
             return reports_b[0], rejections + bad[0]
         guard = self._guards[r] if self._guards is not None else None
         return apply_replay_rule(guard, decoded.reports, decoded.rejections)
@@ -303,8 +368,8 @@ class Receiver:
         )
         self.track_age_sum_s += np.where(valid, age, 0.0).sum(axis=1)
         self.track_age_samples += valid.sum(axis=1)
-        expired = self._prev_valid & ~valid & listening[:, None]
-        if expired.any():
+        if (self._prev_valid > valid).any():  # some track valid before is not now
+            expired = self._prev_valid & ~valid & listening[:, None]
             for i, j in zip(*np.nonzero(expired & self.store.has_position), strict=True):
                 self.on_event(
                     t_s, int(i), "track_expired", f"track of {self.slot_name(int(i), int(j))}"

@@ -33,6 +33,7 @@ import numpy as np
 from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
 from atm_dnf.surveillance.codec import StateUpdate
 from atm_dnf.surveillance.fields import icao_address
+from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
 
 # Rejection reasons decided by the store
 OWN_ID = "own_system_id"
@@ -78,6 +79,7 @@ class ReportStore:
         self._own[np.arange(r), self.own_slots] = True
         self.version = 0  # bumped by every stored report (caches the derived angles)
         self._derived: tuple[int, FloatArray, FloatArray] | None = None
+        self._usable_cache: tuple[int, BoolArray] | None = None
 
     def slot(self, receiver: int, system_id: int, *, allocate: bool = True) -> int | None:
         """Slot of ``system_id`` at ``receiver`` (allocating a foreign slot if free)."""
@@ -208,6 +210,41 @@ class ReportStore:
             self.t_attitude_s[rr, kk] = t_a[newer]
             self.attitude_rad[rr, kk] = att[newer]
 
+    def apply_fleet_arrays(self, slots: np.ndarray, fleet: FleetBroadcast, to: BoolArray) -> None:
+        """:meth:`apply_fleet_batch` of a decoded fleet broadcast, as arrays.
+
+        Parameters
+        ----------
+        slots : ndarray of int, shape (M,)
+            Fleet slot of each datagram's sender.
+        fleet : FleetBroadcast
+            What the M datagrams say.
+        to : ndarray of bool, shape (M, R)
+            ``[m, r]``: receiver r stores datagram m (never the sender itself;
+            each (receiver, slot) at most once).
+        """
+        m, r = np.nonzero(to)
+        if m.size == 0:
+            return
+        k = slots[m]
+        t_p = fleet.t_position_s[m]
+        newer = t_p >= self.t_position_s[r, k]
+        if newer.any():
+            self.version += 1
+            rr, kk, mm = r[newer], k[newer], m[newer]
+            self.has_position[rr, kk] = True
+            self.t_position_s[rr, kk] = t_p[newer]
+            self.position_m[rr, kk] = fleet.position_m[mm]
+            self.velocity_mps[rr, kk] = fleet.velocity_mps[mm]
+        t_a = fleet.t_attitude_s[m]
+        newer = t_a >= self.t_attitude_s[r, k]
+        if newer.any():
+            self.version += 1
+            rr, kk, mm = r[newer], k[newer], m[newer]
+            self.has_attitude[rr, kk] = True
+            self.t_attitude_s[rr, kk] = t_a[newer]
+            self.attitude_rad[rr, kk] = fleet.attitude_rad[mm]
+
     def fleet_slot(self, system_id: int) -> int | None:
         """Slot of a fleet system id (None if not in the fleet)."""
         return self._slot_of.get(system_id)
@@ -233,14 +270,23 @@ class ReportStore:
         valid : ndarray of bool, shape (R, S)
         """
         has = self.has_position
-        age = np.where(has, np.maximum(t_s - self.t_position_s, 0.0), np.inf)
-        valid = has & (age <= max_age_s + AGE_EPS_S) & ~self._own
+        # t_position_s is -inf where nothing was received: the age is inf there
+        age = np.maximum(t_s - self.t_position_s, 0.0)
+        valid = age <= max_age_s + AGE_EPS_S
+        valid &= self._usable()
         if dead_reckoning:
             pos = self.position_m + self.velocity_mps * np.where(has, age, 0.0)[..., None]
         else:
             pos = self.position_m.copy()
         orientation, speed = self._orientation_and_speed()
         return pos, orientation.copy(), speed.copy(), age, valid
+
+    def _usable(self) -> BoolArray:
+        """Slots with a position report that are not the receiver's own, (R, S), cached
+        per version."""
+        if self._usable_cache is None or self._usable_cache[0] != self.version:
+            self._usable_cache = (self.version, self.has_position & ~self._own)
+        return self._usable_cache[1]
 
     def _orientation_and_speed(self) -> tuple[FloatArray, FloatArray]:
         """(bank, elevation, azimuth) (R, S, 3) and signed speed (R, S), cached per version."""
