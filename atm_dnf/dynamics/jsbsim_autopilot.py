@@ -24,6 +24,7 @@ with ``position_feedback = true`` JSBSimModel flies the Python autopilot.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -183,7 +184,7 @@ _OUTPUT_PROPERTIES = (
     "atm-ap/out/throttle-cmd-norm",
 )
 #: What :meth:`AutopilotSystem.tracking_row` reads, in its order.
-_TRACKING_PROPERTIES = (
+TRACKING_PROPERTIES = (
     "atm-ap/ref/speed-mps",
     "atm-ap/ref/gamma-rad",
     "atm-ap/ref/course-rad",
@@ -191,7 +192,7 @@ _TRACKING_PROPERTIES = (
     "atm-ap/diag/envelope-saturated",
     "atm-ap/diag/control-saturated",
 )
-_TARGET_PROPERTIES = (
+TARGET_PROPERTIES = (
     "atm-ap/target/speed-mps",
     "atm-ap/target/gamma-rate-radps",
     "atm-ap/target/course-rate-radps",
@@ -218,9 +219,9 @@ class AutopilotSystem:
             raise KeyError("the aircraft was loaded without the atm_autopilot system")
         self._fdm = fdm
         self._pm = pm
-        self._set_target = [self._node(p).set_double_value for p in _TARGET_PROPERTIES]
+        self._set_target = [self._node(p).set_double_value for p in TARGET_PROPERTIES]
         self._outputs = [self._node(p).get_double_value for p in _OUTPUT_PROPERTIES]
-        self._tracking = [self._node(p).get_double_value for p in _TRACKING_PROPERTIES]
+        self._tracking = [self._node(p).get_double_value for p in TRACKING_PROPERTIES]
         self._envelope_flag = self._node("atm-ap/diag/envelope-saturated").get_double_value
         self._non_finite_flag = self._node("atm-ap/diag/non-finite").get_double_value
 
@@ -229,6 +230,14 @@ class AutopilotSystem:
         if node is None:
             raise KeyError(f"the atm_autopilot system lacks property {path}")
         return node
+
+    def getters(self, paths: tuple[str, ...]) -> list[Callable[[], float]]:
+        """Cached getters of the system's properties ``paths``, in their order."""
+        return [self._node(p).get_double_value for p in paths]
+
+    def setters(self, paths: tuple[str, ...]) -> list[Callable[[float], object]]:
+        """Cached setters of the system's properties ``paths``, in their order."""
+        return [self._node(p).set_double_value for p in paths]
 
     def _write(self, path: str, value: float) -> None:
         self._node(path).set_double_value(float(value))

@@ -21,12 +21,17 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import chain
 from typing import ClassVar, NamedTuple
 
 import numpy as np
 
 from atm_dnf.dynamics.base import FlightModelFailure
-from atm_dnf.dynamics.jsbsim_autopilot import AutopilotSystem
+from atm_dnf.dynamics.jsbsim_autopilot import (
+    TARGET_PROPERTIES,
+    TRACKING_PROPERTIES,
+    AutopilotSystem,
+)
 from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, FdmSample, JSBSimAircraft
 from atm_dnf.geodesy import FastLocalFrame
 from atm_dnf.state import BoolArray, FloatArray
@@ -121,6 +126,12 @@ class AutopilotBackend(ABC):
     installs_system: ClassVar[bool]
     #: Whether it implements the gains' ``position_feedback``.
     position_feedback: ClassVar[bool]
+    #: Whether :meth:`fly` uses its ``samples`` argument (else the model need not build them).
+    needs_samples: ClassVar[bool] = False
+    #: Autopilot properties the model reads with every aircraft's state at the end of a
+    #: step (after the FdmSample fields, in this order); the first, if any, is the
+    #: non-finite flag.
+    readback_properties: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
         self.frames_per_update = frames_per_update
@@ -155,10 +166,18 @@ class AutopilotBackend(ABC):
     def check(self) -> None:
         """Raise :class:`FlightModelFailure` if an autopilot met a NaN (default: none can)."""
 
+    def readback_getters(self) -> list[Callable[[], float]]:
+        """Getters of :data:`readback_properties` for every aircraft, aircraft by aircraft."""
+        return []
+
     @abstractmethod
-    def envelope_saturated(self) -> BoolArray | None:
+    def envelope_saturated(self, readback: FloatArray) -> BoolArray | None:
         """Each autopilot's envelope flag, shape (N,), or None if no autopilot has
-        updated since the last call (the flags cannot have changed)."""
+        updated since the last call (the flags cannot have changed).
+
+        ``readback`` holds the values of :data:`readback_properties` read at the end
+        of the step, shape (N, len(readback_properties)).
+        """
 
     @abstractmethod
     def aims(self) -> AutopilotAims:
@@ -180,11 +199,14 @@ class SystemAutopilots(AutopilotBackend):
     name = "jsbsim"
     installs_system = True
     position_feedback = False
+    readback_properties = ("atm-ap/diag/non-finite", "atm-ap/diag/envelope-saturated")
 
     def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
         super().__init__(frames_per_update, frame, read)
         self.systems: list[AutopilotSystem] = []
         self._runs: list[Callable[[], bool]] = []
+        self._set_targets: list[Callable[[float], object]] = []
+        self._tracking: list[Callable[[], float]] = []
 
     @property
     def engaged(self) -> bool:
@@ -209,10 +231,15 @@ class SystemAutopilots(AutopilotBackend):
             )
             self.systems.append(system)
         self._runs = [ac.run for ac in aircraft]
+        # Flat lists, aircraft by aircraft: one comprehension per read or write.
+        self._set_targets = [f for s in self.systems for f in s.setters(TARGET_PROPERTIES)]
+        self._tracking = [g for s in self.systems for g in s.getters(TRACKING_PROPERTIES)]
 
     def set_targets(self, rows: list[list[float]]) -> None:
-        for system, (speed, gamma_rate, course_rate) in zip(self.systems, rows, strict=True):
-            system.set_targets(speed, gamma_rate, course_rate)
+        if len(rows) != len(self.systems):
+            raise ValueError(f"set_targets: expected {len(self.systems)} rows, got {len(rows)}")
+        for set_value, value in zip(self._set_targets, chain.from_iterable(rows), strict=True):
+            set_value(value)
 
     def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
         runs = self._runs
@@ -227,13 +254,16 @@ class SystemAutopilots(AutopilotBackend):
                     "non_finite", i, "the autopilot met a NaN or infinite value"
                 )
 
-    def envelope_saturated(self) -> BoolArray:
-        # Any frame of a step may hold an update: read the flags every step.
-        return np.array([s.envelope_saturated() for s in self.systems], dtype=bool)
+    def readback_getters(self) -> list[Callable[[], float]]:
+        return [g for s in self.systems for g in s.getters(self.readback_properties)]
+
+    def envelope_saturated(self, readback: FloatArray) -> BoolArray:
+        # Any frame of a step may hold an update: the flags are read every step.
+        return readback[:, 1] != 0.0
 
     def aims(self) -> AutopilotAims:
-        # One read per property and one array: this runs at every log tick.
-        rows = np.array([s.tracking_row() for s in self.systems])
+        # One flat read and one array: this runs at every log tick.
+        rows = np.array([g() for g in self._tracking]).reshape(len(self.systems), -1)
         zeros = np.zeros(len(self.systems))
         return AutopilotAims(
             speed_ref_mps=rows[:, 0],
@@ -249,6 +279,8 @@ class SystemAutopilots(AutopilotBackend):
     def close(self) -> None:
         self.systems = []
         self._runs = []
+        self._set_targets = []
+        self._tracking = []
 
 
 class PythonAutopilots(AutopilotBackend):
@@ -263,6 +295,7 @@ class PythonAutopilots(AutopilotBackend):
     name = "python"
     installs_system = False
     position_feedback = True
+    needs_samples = True
 
     def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
         super().__init__(frames_per_update, frame, read)
@@ -315,7 +348,7 @@ class PythonAutopilots(AutopilotBackend):
             self._tick += 1
             fresh = False
 
-    def envelope_saturated(self) -> BoolArray | None:
+    def envelope_saturated(self, readback: FloatArray) -> BoolArray | None:
         if not self._updated:
             return None
         self._updated = False

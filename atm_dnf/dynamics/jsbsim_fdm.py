@@ -13,6 +13,7 @@ faster than ``fdm[path]``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -103,6 +104,11 @@ class ModelSetupError(RuntimeError):
 
 class TrimError(RuntimeError):
     """JSBSim could not trim the aircraft at the requested condition."""
+
+
+def sample_of(values: Sequence[float]) -> FdmSample:
+    """The FdmSample of one aircraft's values in :data:`READ_PROPERTIES` order."""
+    return _new_sample(FdmSample, values)
 
 
 def _node(pm: jsbsim.FGPropertyManager, path: str, model: str) -> jsbsim.FGPropertyNode:
@@ -247,7 +253,8 @@ class JSBSimAircraft:
             raise ModelSetupError(
                 f"JSBSim aircraft {model!r} lacks properties: {', '.join(missing)}"
             )
-        self._read = [_node(pm, p, model).get_double_value for p in READ_PROPERTIES]
+        #: Cached getters of :data:`READ_PROPERTIES`, in FdmSample's field order.
+        self.getters = [_node(pm, p, model).get_double_value for p in READ_PROPERTIES]
         self._elevator = _node(pm, "fcs/elevator-cmd-norm", model).set_double_value
         self._aileron = _node(pm, "fcs/aileron-cmd-norm", model).set_double_value
         self._rudder = _node(pm, "fcs/rudder-cmd-norm", model).set_double_value
@@ -292,7 +299,7 @@ class JSBSimAircraft:
 
     def read(self) -> FdmSample:
         """The current state (the values of :data:`READ_PROPERTIES`)."""
-        return _new_sample(FdmSample, [f() for f in self._read])
+        return _new_sample(FdmSample, [f() for f in self.getters])
 
     def write(self, elevator: float, aileron: float, rudder: float, throttle: float) -> None:
         """Write normalised control commands (throttle to every engine)."""

@@ -54,7 +54,7 @@ the stall angle, or airspeed below 0.9 of the minimum), ``loss_of_control``
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -76,8 +76,10 @@ from atm_dnf.dynamics.jsbsim_fdm import (
     TrimError,
     TrimRequest,
     quiet_jsbsim,
+    sample_of,
 )
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
+from atm_dnf.dynamics.jsbsim_readback import fleet_readback, frame_parameters, readback_columns
 from atm_dnf.geodesy import FastLocalFrame, LocalFrame
 from atm_dnf.profiles import AircraftProfile
 from atm_dnf.scenario.aircraft import profiles_for_agents
@@ -90,12 +92,13 @@ from atm_dnf.state import (
     FleetState,
     FloatArray,
 )
-from atm_dnf.units import ft_to_m
 from autopilot import AutopilotGains, TrimPoint
-from autopilot.pid import wrap_pi
 
 #: Values of ``autopilot_backend``.
 AUTOPILOT_BACKENDS = tuple(BACKENDS)
+
+#: Number of FdmSample fields: the first columns of a read-back row.
+_N_FIELDS = len(FdmSample._fields)
 
 
 @dataclass(frozen=True)
@@ -236,7 +239,13 @@ class JSBSimModel(FlightModel):
         )
         self.aircraft: list[JSBSimAircraft] = []
         self.trim_log: list[str] = []
-        self._samples: list[FdmSample] = []  # every aircraft's state after the last read
+        # The end-of-step read-back: every aircraft's FdmSample properties, then its
+        # autopilot's read-back flags, as one flat list of getters (made at the reset).
+        self._getters: list[Callable[[], float]] = []
+        self._width = _N_FIELDS + len(self.backend.readback_properties)
+        self._columns = readback_columns(_N_FIELDS if self.backend.readback_properties else -1)
+        self._frame_parameters = frame_parameters(self._fast_frame)
+        self._values = np.zeros((self.n_agents, self._width))  # the last read-back
         self._thresholds = [
             FailureThresholds.from_si(
                 min_agl_m=p.failure.min_agl_m,
@@ -249,6 +258,21 @@ class JSBSimModel(FlightModel):
             )
             for p in self.profiles
         ]
+        # (N, 6) thresholds in the read-back kernel's order (JSBSim's units)
+        self._limits = np.array(
+            [
+                (
+                    t.min_agl_ft,
+                    t.stall_alpha_rad,
+                    t.min_airspeed_fps,
+                    t.max_bank_rad,
+                    t.min_pitch_rad,
+                    t.max_pitch_rad,
+                )
+                for t in self._thresholds
+            ],
+            dtype=float,
+        ).reshape(self.n_agents, 6)
         # (low, high) bounds of (speed, flight-path rate, course rate), shape (N, 3) each
         self._target_bounds: tuple[FloatArray, FloatArray] | None = None
         if envelope is not None:
@@ -357,8 +381,15 @@ class JSBSimModel(FlightModel):
             setups.append(AutopilotSetup(self._gains[i], profile.autopilot_limits(), trim_point))
         samples = [ac.read() for ac in self.aircraft]
         backend.engage(self.aircraft, setups, [airframe_of(s, self._fast_frame) for s in samples])
-        self._read_fleet()
-        state = self._fleet_state(initial.active)
+        flags = backend.readback_getters()
+        n_flags = len(backend.readback_properties)
+        self._getters = [
+            g
+            for i, ac in enumerate(self.aircraft)
+            for g in (*ac.getters, *flags[i * n_flags : (i + 1) * n_flags])
+        ]
+        table = self._read_state()
+        state = FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], initial.active.copy())
         self._env_saturated = np.zeros(self.n_agents, dtype=bool)
         self._saturation_stale = True
         self._logged_flown = np.column_stack([state.speed_mps, np.zeros((self.n_agents, 2))])
@@ -407,43 +438,51 @@ class JSBSimModel(FlightModel):
         """Fly the held command for the accepted step; ``last_saturated`` is True where
         an envelope limit shaped the command flown during it."""
         backend = self.backend
-        backend.fly(self._n_frames, self._samples)
-        self._read_fleet()
+        backend.fly(self._n_frames, self._samples() if backend.needs_samples else [])
+        table = self._read_state()
         self._logged_flown = self._held_flown
         # The latest autopilot update governs every JSBSim step until the next one.
-        env_saturated = backend.envelope_saturated()
+        env_saturated = backend.envelope_saturated(self._values[:, _N_FIELDS:])
         if env_saturated is not None:
             self._env_saturated = env_saturated
             self._saturation_stale = True
         if self._saturation_stale:
             self.last_saturated = self._held_saturated | self._env_saturated
             self._saturation_stale = False
-        return self._fleet_state(self.state.active)
+        return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], self.state.active.copy())
+
+    def _read_state(self) -> FloatArray:
+        """Read every aircraft once, check it; the FleetState table, shape (N, 7).
+
+        One flat read of every getter into ``self._values`` (N, K), one compiled
+        pass (:func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback`) for the
+        NED position, the velocity angles, the airspeed [m/s] and the failure
+        test; an aircraft it flags goes through the exact checks, which raise
+        :class:`FlightModelFailure` naming the failure.
+        """
+        n = self.n_agents
+        values = np.array([g() for g in self._getters]).reshape(n, self._width)
+        self._values = values
+        table = np.empty((n, 7))
+        suspect = fleet_readback(
+            values, _N_FIELDS, self._columns, self._limits, self._frame_parameters, table
+        )
+        if suspect >= 0:
+            self.backend.check()
+            check_samples(self._samples(), self._thresholds)
+        return table
+
+    def _samples(self) -> list[FdmSample]:
+        """Every aircraft's FdmSample of the last read-back."""
+        return [sample_of(row) for row in self._values[:, :_N_FIELDS].tolist()]
 
     def _read_fleet(self) -> list[FdmSample]:
-        """Read every aircraft once and check it for failures (raises FlightModelFailure)."""
+        """Read every aircraft once and check it for failures (raises FlightModelFailure);
+        the Python autopilot's read between the frames of a step."""
         samples = [ac.read() for ac in self.aircraft]
-        self._samples = samples
         self.backend.check()
         check_samples(samples, self._thresholds)
         return samples
-
-    def _fleet_state(self, active: np.ndarray) -> FleetState:
-        to_ned = self._fast_frame.geodetic_to_ned
-        # One array, three views: (north, east, down, bank, gamma, course, airspeed).
-        table = np.array(
-            [
-                (
-                    *to_ned(s.lat_deg, s.lon_deg, s.alt_m),
-                    s.bank_rad,
-                    s.gamma_rad,
-                    wrap_pi(s.course_rad),
-                    ft_to_m(s.airspeed_fps),
-                )
-                for s in self._samples
-            ]
-        )
-        return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy())
 
     # --- diagnostics --------------------------------------------------------------------
 

@@ -1,0 +1,123 @@
+"""The compiled end-of-step read-back equals the scalar Python path bit for bit and flags
+exactly the aircraft that the exact failure checks reject."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from atm_dnf.dynamics.jsbsim_failures import FailureThresholds
+from atm_dnf.dynamics.jsbsim_fdm import FdmSample
+from atm_dnf.dynamics.jsbsim_readback import (
+    fleet_readback,
+    frame_parameters,
+    readback_columns,
+)
+from atm_dnf.geodesy import FastLocalFrame, LocalFrame
+from atm_dnf.units import ft_to_m
+from autopilot.pid import wrap_pi
+
+N_FIELDS = len(FdmSample._fields)
+FRAME = FastLocalFrame(LocalFrame(37.62, -122.38, 1500.0))
+LIMITS = FailureThresholds.from_si(
+    min_agl_m=150.0,
+    stall_alpha_rad=0.28,
+    min_speed_fraction=0.9,
+    min_speed_mps=30.0,
+    max_bank_rad=math.radians(80.0),
+    min_pitch_rad=math.radians(-45.0),
+    max_pitch_rad=math.radians(45.0),
+)
+
+
+def limits_table(n: int) -> np.ndarray:
+    """(N, 6) thresholds in the kernel's order."""
+    row = [
+        LIMITS.min_agl_ft,
+        LIMITS.stall_alpha_rad,
+        LIMITS.min_airspeed_fps,
+        LIMITS.max_bank_rad,
+        LIMITS.min_pitch_rad,
+        LIMITS.max_pitch_rad,
+    ]
+    return np.tile(row, (n, 1))
+
+
+def healthy_values(n: int, seed: int) -> np.ndarray:
+    """(N, FdmSample fields) of flying aircraft within every limit, random (seeded)."""
+    rng = np.random.default_rng(seed)
+    f = {name: i for i, name in enumerate(FdmSample._fields)}
+    v = np.zeros((n, N_FIELDS))
+    v[:, f["lat_deg"]] = 37.62 + rng.uniform(-0.5, 0.5, n)
+    v[:, f["lon_deg"]] = -122.38 + rng.uniform(-0.5, 0.5, n)
+    v[:, f["alt_m"]] = rng.uniform(1000.0, 3000.0, n)
+    v[:, f["agl_ft"]] = rng.uniform(3000.0, 9000.0, n)
+    v[:, f["airspeed_fps"]] = rng.uniform(100.0, 250.0, n)
+    v[:, f["gamma_rad"]] = rng.uniform(-0.2, 0.2, n)
+    v[:, f["course_rad"]] = rng.uniform(0.0, 2.0 * math.pi, n)
+    v[:, f["bank_rad"]] = rng.uniform(-1.0, 1.0, n)
+    v[:, f["pitch_rad"]] = rng.uniform(-0.3, 0.3, n)
+    for name in ("p_radps", "q_radps", "r_radps", "beta_rad"):
+        v[:, f[name]] = rng.normal(0.0, 0.05, n)
+    v[:, f["alpha_rad"]] = rng.uniform(0.0, 0.15, n)
+    return v
+
+
+def run_kernel(values: np.ndarray, flag_column: int = -1) -> tuple[int, np.ndarray]:
+    table = np.empty((values.shape[0], 7))
+    suspect = fleet_readback(
+        values,
+        N_FIELDS,
+        readback_columns(flag_column),
+        limits_table(values.shape[0]),
+        frame_parameters(FRAME),
+        table,
+    )
+    return suspect, table
+
+
+def test_table_equals_the_scalar_path_bit_for_bit() -> None:
+    values = healthy_values(200, seed=7)
+    suspect, table = run_kernel(values)
+    assert suspect == -1
+    for row, got in zip(values.tolist(), table, strict=True):
+        s = FdmSample(*row)
+        want = (
+            *FRAME.geodetic_to_ned(s.lat_deg, s.lon_deg, s.alt_m),
+            s.bank_rad,
+            s.gamma_rad,
+            wrap_pi(s.course_rad),
+            ft_to_m(s.airspeed_fps),
+        )
+        assert got.tolist() == list(want)  # exact: same operations in the same order
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("agl_ft", 100.0),  # below 150 m
+        ("alpha_rad", 0.3),  # beyond the stall angle
+        ("airspeed_fps", 80.0),  # below 0.9 x 30 m/s = 88.6 ft/s
+        ("bank_rad", -1.5),  # beyond 80 deg
+        ("pitch_rad", 0.9),  # beyond 45 deg
+        ("pitch_rad", -0.9),
+        ("q_radps", math.nan),
+        ("beta_rad", math.inf),
+    ],
+)
+def test_first_broken_aircraft_is_flagged(field: str, value: float) -> None:
+    values = healthy_values(5, seed=3)
+    values[3, FdmSample._fields.index(field)] = value
+    values[4, FdmSample._fields.index(field)] = value
+    suspect, _ = run_kernel(values)
+    assert suspect == 3
+
+
+def test_autopilot_flag_column_is_tested() -> None:
+    values = np.column_stack([healthy_values(4, seed=5), np.zeros((4, 2))])
+    assert run_kernel(values, flag_column=N_FIELDS)[0] == -1
+    values[2, N_FIELDS] = 1.0
+    assert run_kernel(values, flag_column=N_FIELDS)[0] == 2
+    assert run_kernel(values, flag_column=-1)[0] == -1  # no flag column: not read
