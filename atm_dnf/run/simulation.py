@@ -42,6 +42,14 @@ from atm_dnf.run.factory import (
     make_planner,
     make_surveillance,
 )
+from atm_dnf.run.monitor_kernel import (
+    CROSSING_ANY,
+    EPISODE_ENDED,
+    FLOAT_ROWS,
+    GUARD_ANY,
+    INT_ROWS,
+    planner_tick_counts,
+)
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import (
     BoolArray,
@@ -239,23 +247,35 @@ class _MonitorAccumulator:
         self.goal_m, self.goal_dir = goal_m, goal_dir
         self.period = planner_period_s
         self.bounds = speed_bounds
+        self._lo, self._hi = speed_bounds if speed_bounds is not None else (goal_m[:, 0],) * 2
         self.t = np.full(n_ticks, np.nan)
         self.v = np.full(n_ticks, np.nan)
         self.guard_any = np.zeros(n_ticks, dtype=bool)
         self.crossing_any = np.zeros(n_ticks, dtype=bool)
         self.k = 0
-        zeros = lambda: np.zeros(n, dtype=int)  # noqa: E731
-        self.active_ticks, self.guard_ticks, self.stale_ticks = zeros(), zeros(), zeros()
-        self.active_steps, self.limited_steps = zeros(), zeros()
-        self.crossings, self.chatter_episodes = zeros(), zeros()
-        self.sign: BoolArray | None = None
-        self.last_cross = np.full(n, -(10**9))
-        self.run_len = zeros()
+        # The counters, updated in place by one compiled call per planner tick
+        # (monitor_kernel.planner_tick_counts); the named attributes are views of rows.
+        self._ints = np.zeros((len(INT_ROWS), n), dtype=np.int64)
+        self._floats = np.full((len(FLOAT_ROWS), n), np.nan)
+        (
+            self.active_ticks,
+            self.guard_ticks,
+            self.crossings,
+            self.run_len,
+            self.chatter_episodes,
+            self.last_cross,
+            self.guard_ep_ticks,
+            self.guard_last_k,
+        ) = self._ints
+        self.last_cross.fill(-(10**9))
+        self.guard_start, self.guard_last_t = self._floats
+        self.stale_ticks = np.zeros(n, dtype=np.int64)
+        self.active_steps = np.zeros(n, dtype=np.int64)
+        self.limited_steps = np.zeros(n, dtype=np.int64)
+        self.sign = np.zeros(n, dtype=bool)
+        self._has_sign = False
         self.clamped = np.zeros(n, dtype=bool)
-        self.guard_start = np.full(n, np.nan)
-        self.guard_last_t = np.full(n, np.nan)
-        self.guard_last_k = zeros()
-        self.guard_ep_ticks = zeros()
+        self._ending = np.zeros(n, dtype=bool)
 
     def planner_tick(
         self, t: float, state: FleetState, u: FloatArray, guard: BoolArray, v_terms: FloatArray
@@ -267,45 +287,38 @@ class _MonitorAccumulator:
         list of (start [s], agent index, duration [s], guard ticks)
         """
         k, active = self.k, state.active
+        flags = planner_tick_counts(
+            k,
+            t,
+            active,
+            guard,
+            state.position_m,
+            self.goal_m,
+            self.goal_dir,
+            self.sign,
+            self._has_sign,
+            self._ints,
+            self._floats,
+            u,
+            self._lo,
+            self._hi,
+            self.bounds is not None,
+            self.clamped,
+            self._ending,
+            CHATTER_GAP_TICKS,
+            CHATTER_MIN_CROSSINGS,
+        )
+        self._has_sign = True
         if k < len(self.t):
             self.t[k] = t
             self.v[k] = float(np.where(active, v_terms, 0.0).sum())
-            self.guard_any[k] = bool(guard.any())
-        self.active_ticks += active
-        self.guard_ticks += guard
-        p = np.einsum("nc,nc->n", state.position_m - self.goal_m, self.goal_dir)
-        sign = p >= 0.0
-        if self.sign is not None:
-            flipped = (sign != self.sign) & active
-            if flipped.any():
-                if k < len(self.t):
-                    self.crossing_any[k] = True
-                self.crossings += flipped
-                close = flipped & (k - self.last_cross <= CHATTER_GAP_TICKS)
-                self.run_len = np.where(flipped, np.where(close, self.run_len + 1, 1), self.run_len)
-                self.chatter_episodes += flipped & (self.run_len == CHATTER_MIN_CROSSINGS)
-                self.last_cross = np.where(flipped, k, self.last_cross)
-        self.sign = sign
-        if self.bounds is not None:
-            lo, hi = self.bounds
-            self.clamped = active & ((u <= lo) | (u >= hi))
+            self.guard_any[k] = bool(flags & GUARD_ANY)
+            if flags & CROSSING_ANY:
+                self.crossing_any[k] = True
         self.k = k + 1
-        return self._guard_episodes(t, guard)
-
-    def _guard_episodes(self, t: float, guard: BoolArray) -> list[tuple[float, int, float, int]]:
-        """Guard episodes: guard ticks at most :data:`CHATTER_GAP_TICKS` apart are one."""
-        k = self.k - 1
-        starting = guard & np.isnan(self.guard_start)
-        self.guard_start[starting] = t
-        self.guard_ep_ticks[starting] = 0
-        self.guard_ep_ticks += guard
-        self.guard_last_k[guard] = k
-        self.guard_last_t[guard] = t
-        ending = ~guard & ~np.isnan(self.guard_start) & (k - self.guard_last_k > CHATTER_GAP_TICKS)
-        if not ending.any():
+        if not flags & EPISODE_ENDED:
             return []
-        ended = self._close(np.flatnonzero(ending))
-        return ended
+        return self._close(np.flatnonzero(self._ending))
 
     def _close(self, agents: np.ndarray) -> list[tuple[float, int, float, int]]:
         out = []
