@@ -193,6 +193,8 @@ class ObservationBuilder:
         self.min_speed_mps = np.full(n, np.nan) if envelope is None else envelope.min_speed_mps
         self.max_speed_mps = np.full(n, np.nan) if envelope is None else envelope.max_speed_mps
         self.neighbour_radius_m = neighbour_radius_m
+        self._all_pairs_key: tuple[bytes, bytes] | None = None  # masks of the cached pairs
+        self._all_pairs_cache: tuple[IntArray, IntArray] = (np.zeros(1, np.int64),) * 2
 
     def from_tracks(self, own: FleetState, tracks: TrackTable) -> Observation:
         """Observations of ``own``'s N aircraft from their rows of ``tracks``.
@@ -244,19 +246,29 @@ class ObservationBuilder:
         """
         n = own.n_agents
         receiving = own.active & truth.active[:n]
-        senders = np.flatnonzero(truth.active)
         if self.neighbour_radius_m is None:
-            rows, cols = _all_pairs(np.flatnonzero(receiving), senders, n)
+            # Every pair: it depends on the two masks only, so it is kept until one changes.
+            key = (receiving.tobytes(), truth.active.tobytes())
+            if key != self._all_pairs_key:
+                rows, cols = _all_pairs(np.flatnonzero(receiving), np.flatnonzero(truth.active), n)
+                self._all_pairs_cache = (_indptr(rows, n), cols)
+                self._all_pairs_key = key
+            indptr, cols = self._all_pairs_cache
         else:
             rows, cols = _pairs_within(
-                own.position_m, receiving, truth.position_m, senders, self.neighbour_radius_m
+                own.position_m,
+                receiving,
+                truth.position_m,
+                np.flatnonzero(truth.active),
+                self.neighbour_radius_m,
             )
+            indptr = _indptr(rows, n)
         velocity = truth.speed_mps[:, None] * forward_unit_vector(
             truth.orientation_rad[:, 1], truth.orientation_rad[:, 2]
         )  # once per aircraft
         return self._observation(
             own,
-            _indptr(rows, n),
+            indptr,
             cols,
             truth.position_m[cols],
             velocity[cols],

@@ -665,6 +665,8 @@ def _held_feedforward(out: PlanOutput, omega_held: FloatArray) -> FloatArray:
     and on the rows the capture rule replaced (those fly the hold-goal law, all feedback)."""
     if out.omega_feedforward_radps is None:
         return np.zeros_like(omega_held)
+    if omega_held is out.omega_radps:  # no row replaced
+        return out.omega_feedforward_radps.copy()
     replaced = np.any(omega_held != out.omega_radps, axis=1)
     return np.where(replaced[:, None], 0.0, out.omega_feedforward_radps)
 
