@@ -11,6 +11,7 @@ import pytest
 from atm_dnf.dynamics.jsbsim_failures import FailureThresholds
 from atm_dnf.dynamics.jsbsim_fdm import FdmSample
 from atm_dnf.dynamics.jsbsim_readback import (
+    clip_targets,
     fleet_readback,
     frame_parameters,
     readback_columns,
@@ -121,3 +122,21 @@ def test_autopilot_flag_column_is_tested() -> None:
     values[2, N_FIELDS] = 1.0
     assert run_kernel(values, flag_column=N_FIELDS)[0] == 2
     assert run_kernel(values, flag_column=-1)[0] == -1  # no flag column: not read
+
+
+def test_target_clip_equals_numpy() -> None:
+    rng = np.random.default_rng(11)
+    n = 300
+    u = rng.uniform(20.0, 90.0, n)
+    omega = rng.normal(0.0, 0.3, (n, 3))
+    omega[:5, 1:] = 0.0  # on no bound
+    low = np.tile([35.0, -0.1, -0.2], (n, 1))
+    high = np.tile([70.0, 0.1, 0.2], (n, 1))
+    flown = np.empty((n, 3))
+    saturated = np.empty(n, dtype=bool)
+    clip_targets(u, omega, low, high, flown, saturated)
+    target = np.column_stack([u, omega[:, 1:]])
+    want = np.minimum(np.maximum(target, low), high)
+    assert np.array_equal(flown, want)
+    assert np.array_equal(saturated, (want != target).any(axis=1))
+    assert 0 < saturated.sum() < n  # both cases seen

@@ -262,8 +262,9 @@ class SystemAutopilots(AutopilotBackend):
         return readback[:, 1] != 0.0
 
     def aims(self) -> AutopilotAims:
-        # One flat read and one array: this runs at every log tick.
+        # One flat read, one array and one comparison: this runs at every log tick.
         rows = np.array([g() for g in self._tracking]).reshape(len(self.systems), -1)
+        flags = rows[:, 4:6] != 0.0
         zeros = np.zeros(len(self.systems))
         return AutopilotAims(
             speed_ref_mps=rows[:, 0],
@@ -272,8 +273,8 @@ class SystemAutopilots(AutopilotBackend):
             bank_cmd_rad=rows[:, 3],
             cross_track_m=zeros,  # no position feedback in the system
             height_error_m=zeros.copy(),
-            envelope_saturated=rows[:, 4] != 0.0,
-            control_saturated=rows[:, 5] != 0.0,
+            envelope_saturated=flags[:, 0],
+            control_saturated=flags[:, 1],
         )
 
     def close(self) -> None:

@@ -79,7 +79,12 @@ from atm_dnf.dynamics.jsbsim_fdm import (
     sample_of,
 )
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
-from atm_dnf.dynamics.jsbsim_readback import fleet_readback, frame_parameters, readback_columns
+from atm_dnf.dynamics.jsbsim_readback import (
+    clip_targets,
+    fleet_readback,
+    frame_parameters,
+    readback_columns,
+)
 from atm_dnf.geodesy import FastLocalFrame, LocalFrame
 from atm_dnf.profiles import AircraftProfile
 from atm_dnf.scenario.aircraft import profiles_for_agents
@@ -419,20 +424,21 @@ class JSBSimModel(FlightModel):
         """
         n = self.n_agents
         # One (N, 3) table of the flown targets (speed, flight-path rate, course rate),
-        # clipped against (N, 3) bounds made once: a handful of numpy calls per tick.
-        flown = np.empty((n, 3))
-        flown[:, 0] = commands.u_mps
-        flown[:, 1:] = commands.omega_radps[:, ELEVATION:]
+        # clipped against (N, 3) bounds made once, in one compiled call.
         if self._target_bounds is not None:
             low, high = self._target_bounds
-            clipped = np.minimum(np.maximum(flown, low), high)
-            self._held_saturated = (clipped != flown).any(axis=1)
+            flown = np.empty((n, 3))
+            saturated = np.empty(n, dtype=bool)
+            clip_targets(commands.u_mps, commands.omega_radps, low, high, flown, saturated)
+            self._held_saturated = saturated
         else:
-            clipped = flown
+            flown = np.empty((n, 3))
+            flown[:, 0] = commands.u_mps
+            flown[:, 1:] = commands.omega_radps[:, ELEVATION:]
             self._held_saturated = np.zeros(n, dtype=bool)
         self._saturation_stale = True
-        self._held_flown = clipped
-        self.backend.set_targets(clipped.tolist())
+        self._held_flown = flown
+        self.backend.set_targets(flown.tolist())
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         """Fly the held command for the accepted step; ``last_saturated`` is True where

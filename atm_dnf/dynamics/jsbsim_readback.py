@@ -1,4 +1,4 @@
-"""The end-of-step read-back of a JSBSim fleet: one flat read, one compiled pass.
+"""The per-step work of a JSBSim fleet in compiled calls: the read-back and the target clip.
 
 Where it sits: at the end of every step :class:`~atm_dnf.dynamics.jsbsim_model.JSBSimModel`
 calls the cached property getters of every aircraft (its
@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from atm_dnf.dynamics.jsbsim_fdm import FdmSample
 from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, FastLocalFrame
-from atm_dnf.state import FloatArray
+from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.units import FT_M
 
 #: FdmSample fields the kernel uses, in the order of :func:`readback_columns`.
@@ -154,3 +154,41 @@ def fleet_readback(
         ):
             suspect = i
     return suspect
+
+
+@njit(cache=True)
+def clip_targets(
+    u_mps: FloatArray,
+    omega_radps: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    flown: FloatArray,
+    saturated: BoolArray,
+) -> None:
+    """The held command as flown: (speed, flight-path rate, course rate) clipped to bounds.
+
+    Parameters
+    ----------
+    u_mps : ndarray, shape (N,)
+        Commanded speeds [m/s].
+    omega_radps : ndarray, shape (N, 3)
+        Commanded (bank, elevation, azimuth) rates [rad/s]; the bank rate is not flown.
+    low, high : ndarray, shape (N, 3)
+        Bounds of (speed, flight-path rate, course rate).
+    flown : ndarray, shape (N, 3)
+        Output: ``min(max(target, low), high)`` (NaN passes through, as numpy's).
+    saturated : ndarray of bool, shape (N,)
+        Output: a bound changed the row.
+    """
+    for i in range(u_mps.shape[0]):
+        changed = False
+        for c in range(3):
+            x = u_mps[i] if c == 0 else omega_radps[i, c]
+            y = x
+            if not y >= low[i, c]:  # np.maximum: NaN stays NaN
+                y = low[i, c] if not np.isnan(y) else y
+            if not y <= high[i, c]:
+                y = high[i, c] if not np.isnan(y) else y
+            flown[i, c] = y
+            changed |= y != x
+        saturated[i] = changed
