@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
 import sys
 import time
@@ -125,12 +126,12 @@ class _PlannerProxy:
 
 def coupled_run(
     scenario: Scenario, backend: str = "jsbsim"
-) -> tuple[float, float, float, float, float, str]:
+) -> tuple[float, float, float, float, float, float, str]:
     """Full Simulation with the autopilot ``backend``.
 
     Returns
     -------
-    (wall, planner, flight model step, JSBSim frames, diagnostics [s], status)
+    (wall, planner, flight model step, JSBSim frames, diagnostics, load + trim [s], status)
     """
     start = time.process_time()
     planner = make_planner(scenario)
@@ -144,6 +145,8 @@ def coupled_run(
     model.backend.fly = frames  # type: ignore[method-assign]
     diagnostics = _Timed(model.diagnostics)
     model.diagnostics = diagnostics  # type: ignore[method-assign]
+    load_and_trim = _Timed(model._reset)
+    model._reset = load_and_trim  # type: ignore[method-assign]
     result = sim.run()
     return (
         time.process_time() - start,
@@ -151,6 +154,7 @@ def coupled_run(
         step.seconds,
         frames.seconds,
         diagnostics.seconds,
+        load_and_trim.seconds,
         result.status,
     )
 
@@ -172,20 +176,30 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     duration = args.duration_s or (20.0 if args.quick else 60.0)
     repeats = args.repeats or (1 if args.quick else 3)
+    load_before = os.getloadavg()
     rows = []
     for physics_hz in args.physics_hz:
         for n in args.sizes:
             scenario = ring_scenario(n, duration, physics_hz=physics_hz)
-            bare, coupled, coupled_py, planner, model, frames, wrapper = ([] for _ in range(7))
+            # Warm-up (not measured): loads the compiled kernels' caches and the models.
+            warm = ring_scenario(n, 1.0, physics_hz=physics_hz)
+            bare_run(warm)
+            coupled_run(warm)
+            coupled_run(warm, "python")
+            bare, coupled, coupled_py, planner, model, frames, wrapper, setup, ratio = (
+                [] for _ in range(9)
+            )
             status = "ok"
             for _ in range(repeats):
                 bare.append(bare_run(scenario))
-                wall, p, m, f, d, status = coupled_run(scenario)
+                wall, p, m, f, d, r, status = coupled_run(scenario)
                 coupled.append(wall)
+                ratio.append(wall / bare[-1])
                 planner.append(p)
                 model.append(m + d)
                 frames.append(f)
                 wrapper.append(m - f + d)
+                setup.append(r)
                 coupled_py.append(coupled_run(scenario, "python")[0])
             b, c, c_py = (statistics.median(x) for x in (bare, coupled, coupled_py))
             rows.append(
@@ -201,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
                     "flight_model_s": statistics.median(model),
                     "jsbsim_frames_s": statistics.median(frames),
                     "model_wrapper_s": statistics.median(wrapper),
+                    "load_and_trim_s": statistics.median(setup),
+                    "coupled_over_bare_per_repeat": ratio,
                     "status": status,
                 }
             )
@@ -220,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
         "coupled / bare", "Python autopilot [s]", "Python autopilot / bare",
         "real time x (bare)", "real time x (coupled)", "planner [s]", "flight model [s]",
         "of which JSBSim frames [s]", "of which wrapper [s]", "rest of loop [s]",
+        "of which load + trim [s]",
     ]  # fmt: skip
     print("| " + " | ".join(header) + " |")
     print("|" + "---:|" * len(header))
@@ -231,11 +248,22 @@ def main(argv: list[str] | None = None) -> int:
             f"{c / b:.2f}", f"{r['coupled_python_autopilot_s']:.2f}",
             f"{r['python_autopilot_over_bare']:.2f}", f"{duration / b:.0f}",
             f"{duration / c:.0f}", f"{p:.2f}", f"{m:.2f}", f"{r['jsbsim_frames_s']:.2f}",
-            f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}",
+            f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}", f"{r['load_and_trim_s']:.2f}",
         ]  # fmt: skip
         print("| " + " | ".join(cells) + " |")
+    load_after = os.getloadavg()
+    print(
+        f"\nload average (1, 5, 15 min): before {', '.join(f'{x:.2f}' for x in load_before)}; "
+        f"after {', '.join(f'{x:.2f}' for x in load_after)}"
+    )
     if args.json is not None:
-        payload = {"duration_s": duration, "repeats": repeats, "rows": rows}
+        payload = {
+            "duration_s": duration,
+            "repeats": repeats,
+            "load_average_before": list(load_before),
+            "load_average_after": list(load_after),
+            "rows": rows,
+        }
         args.json.write_text(json.dumps(payload, indent=2) + "\n", "utf-8")
     return 0
 
