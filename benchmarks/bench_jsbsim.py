@@ -40,6 +40,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
+import numpy as np
+
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.run.factory import make_envelope, make_planner
 from atm_dnf.run.simulation import Simulation, initial_fleet_state
@@ -51,6 +53,7 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
+from atm_dnf.state import Commands
 
 
 def ring_scenario(
@@ -99,6 +102,57 @@ def bare_run(scenario: Scenario) -> float:
         for run in runs:
             run()
     return time.process_time() - start
+
+
+def autopilot_frames(n: int, ticks: int = 40, repeats: int = 15) -> dict[str, float]:
+    """CPU time per JSBSim frame [us] of N trimmed c172p in steady flight, JSBSim frames only.
+
+    The fleets live side by side and are stepped in turn, ``repeats`` times
+    ``ticks`` batches of 12 frames (a 10 Hz tick) each; each figure is the
+    minimum over the repeats (the least disturbed by other processes):
+    ``bare`` (no autopilot system), ``scheduler_only`` (the system installed,
+    its update never due), ``autopilot_30hz`` (the system as the coupled run
+    flies it), ``autopilot_120hz`` (an update every frame), and ``bare`` and
+    ``autopilot_30hz`` again ``_disturbed``: between two batches (outside the
+    timed part) 1.3 MB of numpy arrays are read, as the loop's Python work
+    does, so the frames start with caches that no longer hold the FDMs.
+    """
+    scenario = ring_scenario(n, 60.0)
+    envelope = make_envelope(scenario)
+    commands = Commands(np.full(n, 50.0), np.zeros((n, 3)))
+    junk = [np.random.default_rng(i).random((64, 64)) for i in range(40)]
+    fleets = {}
+    for name, backend, frames_per_update in (
+        ("bare", "python", None),
+        ("scheduler_only", "jsbsim", 1e9),
+        ("autopilot_30hz", "jsbsim", None),
+        ("autopilot_120hz", "jsbsim", 1),
+        ("bare_disturbed", "python", None),
+        ("autopilot_30hz_disturbed", "jsbsim", None),
+    ):
+        model = JSBSimModel.from_scenario(scenario, envelope, autopilot_backend=backend)
+        model.reset(initial_fleet_state(scenario, envelope))
+        model.step(commands, 0.1)  # engaged and flying the command
+        if frames_per_update is not None:
+            for ac in model.aircraft:
+                ac.fdm["atm-ap/frames-per-update"] = frames_per_update
+        fleets[name] = [ac.run for ac in model.aircraft]
+    best = dict.fromkeys(fleets, math.inf)
+    for _ in range(repeats):
+        for name, runs in fleets.items():
+            disturbed = name.endswith("_disturbed")
+            total = 0.0
+            for _ in range(ticks):
+                if disturbed:
+                    for array in junk:
+                        array.sum()
+                start = time.process_time()
+                for _ in range(12):
+                    for run in runs:
+                        run()
+                total += time.process_time() - start
+            best[name] = min(best[name], total)
+    return {f"{name}_us_per_frame": t / (12 * ticks) / n * 1e6 for name, t in best.items()}
 
 
 class _Timed:
@@ -172,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         default=[120, 10],
         help="simulation tick rates to measure (JSBSim integrates at 120 Hz inside either way)",
+    )
+    parser.add_argument(
+        "--no-frames", action="store_true", help="skip the frames-only autopilot split"
     )
     args = parser.parse_args(argv)
     duration = args.duration_s or (20.0 if args.quick else 60.0)
@@ -251,6 +308,30 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}", f"{r['load_and_trim_s']:.2f}",
         ]  # fmt: skip
         print("| " + " | ".join(cells) + " |")
+    frame_rows = []
+    if not args.no_frames:
+        for n in args.sizes:
+            row = {"aircraft": n, **autopilot_frames(n)}
+            frame_rows.append(row)
+    if frame_rows:
+        print(
+            "\nJSBSim frames only, steady flight, CPU us per aircraft-frame "
+            "(minimum of 15 interleaved repeats)\n"
+        )
+        print(
+            "| aircraft | bare | scheduler only | autopilot 30 Hz | autopilot 120 Hz "
+            "| bare, caches disturbed | autopilot 30 Hz, caches disturbed |"
+        )
+        print("|---:|---:|---:|---:|---:|---:|---:|")
+        for r in frame_rows:
+            b = r["bare_us_per_frame"]
+            cells = [f"{r['aircraft']}", f"{b:.2f}"] + [
+                f"{r[k]:.2f} (+{(r[k] / b - 1) * 100:.0f} %)"
+                for k in ("scheduler_only_us_per_frame", "autopilot_30hz_us_per_frame",
+                          "autopilot_120hz_us_per_frame", "bare_disturbed_us_per_frame",
+                          "autopilot_30hz_disturbed_us_per_frame")
+            ]  # fmt: skip
+            print("| " + " | ".join(cells) + " |")
     load_after = os.getloadavg()
     print(
         f"\nload average (1, 5, 15 min): before {', '.join(f'{x:.2f}' for x in load_before)}; "
@@ -263,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             "load_average_before": list(load_before),
             "load_average_after": list(load_after),
             "rows": rows,
+            "autopilot_frames": frame_rows,
         }
         args.json.write_text(json.dumps(payload, indent=2) + "\n", "utf-8")
     return 0
