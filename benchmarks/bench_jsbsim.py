@@ -109,13 +109,16 @@ def autopilot_frames(n: int, ticks: int = 40, repeats: int = 15) -> dict[str, fl
 
     The fleets live side by side and are stepped in turn, ``repeats`` times
     ``ticks`` batches of 12 frames (a 10 Hz tick) each; each figure is the
-    minimum over the repeats (the least disturbed by other processes):
-    ``bare`` (no autopilot system), ``scheduler_only`` (the system installed,
-    its update never due), ``autopilot_30hz`` (the system as the coupled run
-    flies it), ``autopilot_120hz`` (an update every frame), and ``bare`` and
-    ``autopilot_30hz`` again ``_disturbed``: between two batches (outside the
-    timed part) 1.3 MB of numpy arrays are read, as the loop's Python work
-    does, so the frames start with caches that no longer hold the FDMs.
+    minimum over the repeats (the least disturbed by other processes).
+    ``bare`` (no autopilot system) steps frame by frame across the fleet, as
+    :func:`bare_run` does; ``bare_by_aircraft`` flies each aircraft's 12 frames
+    in a row, as the model flies the system autopilots (``SystemAutopilots.fly``),
+    and so do ``scheduler_only`` (the system installed, its update never due),
+    ``autopilot_30hz`` (the system as the coupled run flies it) and
+    ``autopilot_120hz`` (an update every frame). ``bare_disturbed`` and
+    ``autopilot_30hz_disturbed`` are ``bare`` and ``autopilot_30hz`` with 1.3 MB of
+    numpy arrays read between two batches (outside the timed part), as the loop's
+    Python work does, so the frames start with caches that no longer hold the FDMs.
     """
     scenario = ring_scenario(n, 60.0)
     envelope = make_envelope(scenario)
@@ -124,6 +127,7 @@ def autopilot_frames(n: int, ticks: int = 40, repeats: int = 15) -> dict[str, fl
     fleets = {}
     for name, backend, frames_per_update in (
         ("bare", "python", None),
+        ("bare_by_aircraft", "python", None),
         ("scheduler_only", "jsbsim", 1e9),
         ("autopilot_30hz", "jsbsim", None),
         ("autopilot_120hz", "jsbsim", 1),
@@ -141,15 +145,21 @@ def autopilot_frames(n: int, ticks: int = 40, repeats: int = 15) -> dict[str, fl
     for _ in range(repeats):
         for name, runs in fleets.items():
             disturbed = name.endswith("_disturbed")
+            by_frame = name.startswith("bare") and name != "bare_by_aircraft"
             total = 0.0
             for _ in range(ticks):
                 if disturbed:
                     for array in junk:
                         array.sum()
                 start = time.process_time()
-                for _ in range(12):
+                if by_frame:
+                    for _ in range(12):
+                        for run in runs:
+                            run()
+                else:
                     for run in runs:
-                        run()
+                        for _ in range(12):
+                            run()
                 total += time.process_time() - start
             best[name] = min(best[name], total)
     return {f"{name}_us_per_frame": t / (12 * ticks) / n * 1e6 for name, t in best.items()}
@@ -316,18 +326,20 @@ def main(argv: list[str] | None = None) -> int:
     if frame_rows:
         print(
             "\nJSBSim frames only, steady flight, CPU us per aircraft-frame "
-            "(minimum of 15 interleaved repeats)\n"
+            "(minimum of 15 interleaved repeats; the system autopilot flown aircraft by "
+            "aircraft, as the model flies it)\n"
         )
         print(
-            "| aircraft | bare | scheduler only | autopilot 30 Hz | autopilot 120 Hz "
-            "| bare, caches disturbed | autopilot 30 Hz, caches disturbed |"
+            "| aircraft | bare | bare, aircraft by aircraft | scheduler only | autopilot 30 Hz "
+            "| autopilot 120 Hz | bare, caches disturbed | autopilot 30 Hz, caches disturbed |"
         )
-        print("|---:|---:|---:|---:|---:|---:|---:|")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in frame_rows:
             b = r["bare_us_per_frame"]
             cells = [f"{r['aircraft']}", f"{b:.2f}"] + [
                 f"{r[k]:.2f} (+{(r[k] / b - 1) * 100:.0f} %)"
-                for k in ("scheduler_only_us_per_frame", "autopilot_30hz_us_per_frame",
+                for k in ("bare_by_aircraft_us_per_frame",
+                          "scheduler_only_us_per_frame", "autopilot_30hz_us_per_frame",
                           "autopilot_120hz_us_per_frame", "bare_disturbed_us_per_frame",
                           "autopilot_30hz_disturbed_us_per_frame")
             ]  # fmt: skip

@@ -242,9 +242,11 @@ class SystemAutopilots(AutopilotBackend):
             set_value(value)
 
     def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
-        runs = self._runs
-        for _ in range(n_frames):
-            for run in runs:
+        # Aircraft by aircraft: the aircraft do not interact within a step, so each FDM
+        # flies its frames in a row while its data is in the caches (same states bit for
+        # bit as frame by frame; for 16 c172p the frames cost a third less, README).
+        for run in self._runs:
+            for _ in range(n_frames):
                 run()
 
     def check(self) -> None:
