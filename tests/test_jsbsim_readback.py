@@ -10,6 +10,7 @@ import pytest
 
 from atm_dnf.dynamics.jsbsim_failures import FailureThresholds
 from atm_dnf.dynamics.jsbsim_fdm import FdmSample
+from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.dynamics.jsbsim_readback import (
     clip_targets,
     fleet_readback,
@@ -17,6 +18,8 @@ from atm_dnf.dynamics.jsbsim_readback import (
     readback_columns,
 )
 from atm_dnf.geodesy import FastLocalFrame, LocalFrame
+from atm_dnf.profiles import load_profile
+from atm_dnf.state import Commands, FleetState
 from atm_dnf.units import ft_to_m
 from autopilot.pid import wrap_pi
 
@@ -140,3 +143,17 @@ def test_target_clip_equals_numpy() -> None:
     assert np.array_equal(flown, want)
     assert np.array_equal(saturated, (want != target).any(axis=1))
     assert 0 < saturated.sum() < n  # both cases seen
+
+
+def test_model_samples_are_the_fdm_properties() -> None:
+    """The flat read-back holds each aircraft's FdmSample, field by field, as read by name."""
+    model = JSBSimModel([load_profile("c172p")] * 2, LocalFrame(37.62, -122.38, 1500.0), None)
+    position = np.array([[0.0, 0.0, 0.0], [0.0, 3000.0, 0.0]])
+    model.reset(FleetState(position, np.zeros((2, 3)), np.full(2, 50.0)))
+    model.step(Commands(np.full(2, 50.0), np.tile([0.0, 0.0, 0.05], (2, 1))), 0.5)
+    got = model.last_samples()
+    want = [ac.read() for ac in model.aircraft]
+    assert got == want  # exact: the same getters, read after the same frame
+    state = model.state
+    assert state.speed_mps.tolist() == [ft_to_m(s.airspeed_fps) for s in want]
+    assert state.orientation_rad[:, 2].tolist() == [wrap_pi(s.course_rad) for s in want]

@@ -4,11 +4,14 @@
 :class:`AutopilotBackend` for its N aircraft and calls it at four points:
 ``engage`` after the trims, ``set_targets`` once per held command, ``fly`` for
 the JSBSim frames of every step, and ``envelope_saturated`` / ``aims`` for the
-saturation flags and the logged diagnostics. The two strategies:
+saturation flags and the logged diagnostics; the model reads a backend's
+``readback_properties`` (per aircraft, through ``readback_getters``) together
+with the aircraft's state at the end of every step. The two strategies:
 
 - :class:`SystemAutopilots` (``autopilot_backend = "jsbsim"``, the default):
   the laws as a JSBSim system (:mod:`atm_dnf.dynamics.jsbsim_autopilot`),
-  executed by JSBSim inside ``run()``; ``fly`` only calls ``run()``.
+  executed by JSBSim inside ``run()``; ``fly`` only calls ``run()``, aircraft by
+  aircraft; its non-finite and envelope flags come with the read-back.
 - :class:`PythonAutopilots` (``autopilot_backend = "python"``): one
   :class:`autopilot.Autopilot` per aircraft, run before every
   ``frames_per_update``-th frame counted from the engagement, reading the

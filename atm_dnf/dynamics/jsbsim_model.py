@@ -18,10 +18,13 @@ two strategies of :mod:`atm_dnf.dynamics.jsbsim_backends`:
 
 The model implements :class:`~atm_dnf.dynamics.base.FlightModel`'s hooks:
 ``_hold`` clips each new command to the envelope's static limits as one (N, 3)
-table and hands the targets to the backend, ``_check_step`` accepts whole JSBSim
-periods, ``_advance`` flies the frames, reads every aircraft once
-(:class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample`, by name) and checks it
-(:mod:`atm_dnf.dynamics.jsbsim_failures`).
+table (one compiled call) and hands the targets to the backend, ``_check_step``
+accepts whole JSBSim periods, ``_advance`` flies the frames, reads every aircraft
+once (its :class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample` properties and its
+autopilot's read-back flags, one flat list of getters) and turns the values into
+the FleetState and the failure test in one compiled pass
+(:mod:`atm_dnf.dynamics.jsbsim_readback`); an aircraft it flags is checked again
+by :mod:`atm_dnf.dynamics.jsbsim_failures`, which names the failure.
 
 The commands are *targets*: ``u`` for the true airspeed, ``omega[:, 1]`` for
 the flight-path-angle rate and ``omega[:, 2]`` for the course rate. The
@@ -444,7 +447,7 @@ class JSBSimModel(FlightModel):
         """Fly the held command for the accepted step; ``last_saturated`` is True where
         an envelope limit shaped the command flown during it."""
         backend = self.backend
-        backend.fly(self._n_frames, self._samples() if backend.needs_samples else [])
+        backend.fly(self._n_frames, self.last_samples() if backend.needs_samples else [])
         table = self._read_state()
         self._logged_flown = self._held_flown
         # The latest autopilot update governs every JSBSim step until the next one.
@@ -475,11 +478,12 @@ class JSBSimModel(FlightModel):
         )
         if suspect >= 0:
             self.backend.check()
-            check_samples(self._samples(), self._thresholds)
+            check_samples(self.last_samples(), self._thresholds)
         return table
 
-    def _samples(self) -> list[FdmSample]:
-        """Every aircraft's FdmSample of the last read-back."""
+    def last_samples(self) -> list[FdmSample]:
+        """Every aircraft's FdmSample of the last read-back (the end of the last step or
+        the reset), built on demand: the per-step path keeps the values as one array."""
         return [sample_of(row) for row in self._values[:, :_N_FIELDS].tolist()]
 
     def _read_fleet(self) -> list[FdmSample]:
