@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from atm_dnf.dynamics.jsbsim_fdm import FdmSample
 from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, FastLocalFrame
 from atm_dnf.state import BoolArray, FloatArray
-from atm_dnf.units import FT_M
+from atm_dnf.units import ft_to_m
 
 #: FdmSample fields the kernel uses, in the order of :func:`readback_columns`.
 KERNEL_FIELDS = (
@@ -72,9 +72,12 @@ def readback_columns(flag_column: int) -> IntArray:
 
 
 def frame_parameters(frame: FastLocalFrame) -> FloatArray:
-    """(r00, r01, r02, r10, r11, r12, ox, oy, oz, h0) of a frame, shape (10,)."""
+    """(r00, r01, r02, r10, r11, r12, ox, oy, oz, h0) of a frame and the metres per foot
+    (``ft_to_m(1.0)``, the one factor of :func:`atm_dnf.units.ft_to_m`), shape (11,)."""
     (r00, r01, r02), (r10, r11, r12) = frame._rot
-    return np.array([r00, r01, r02, r10, r11, r12, frame._ox, frame._oy, frame._oz, frame._h0])
+    return np.array(
+        [r00, r01, r02, r10, r11, r12, frame._ox, frame._oy, frame._oz, frame._h0, ft_to_m(1.0)]
+    )
 
 
 @njit(cache=True)
@@ -100,7 +103,7 @@ def fleet_readback(
     limits : ndarray, shape (N, 6)
         (min AGL [ft], stall alpha [rad], min airspeed [ft/s], max bank, min pitch,
         max pitch [rad]) per aircraft.
-    frame : ndarray, shape (10,)
+    frame : ndarray, shape (11,)
         :func:`frame_parameters`.
     table : ndarray, shape (N, 7)
         Output, :data:`TABLE_COLUMNS`: NED position [m], (bank, flight path, course
@@ -113,7 +116,7 @@ def fleet_readback(
         threshold or a raised autopilot non-finite flag; -1 if none.
     """
     r00, r01, r02, r10, r11, r12 = frame[0], frame[1], frame[2], frame[3], frame[4], frame[5]
-    ox, oy, oz, h0 = frame[6], frame[7], frame[8], frame[9]
+    ox, oy, oz, h0, m_per_ft = frame[6], frame[7], frame[8], frame[9], frame[10]
     c_lat, c_lon, c_alt, c_bank = columns[0], columns[1], columns[2], columns[3]
     c_gamma, c_course, c_speed, c_agl = columns[4], columns[5], columns[6], columns[7]
     c_alpha, c_pitch, c_flag = columns[8], columns[9], columns[10]
@@ -135,7 +138,7 @@ def fleet_readback(
         if a <= 0.0:
             a += _TWO_PI
         table[i, 5] = a - math.pi
-        table[i, 6] = values[i, c_speed] * FT_M
+        table[i, 6] = values[i, c_speed] * m_per_ft  # ft_to_m
         if suspect >= 0:
             continue
         finite = True
