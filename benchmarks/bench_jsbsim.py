@@ -11,8 +11,10 @@ For N c172p aircraft on a ring of radius 4 km, each flying to the opposite side
   the autopilot as a JSBSim system (the default) and, for comparison, with the
   Python autopilot.
 
-Both include the trims. Printed: wall times, the ratio coupled / bare, the
-real-time factors (simulated seconds per wall second) and where the coupled
+Bare is also measured flying each aircraft's frames of a tick in a row, as the model
+flies the system autopilots (``coupled_over_bare_by_aircraft``). Both include the
+trims, and each size is warmed up once (not measured). Printed: CPU times, the ratio
+coupled / bare, the real-time factors (simulated seconds per CPU second) and where the coupled
 run's time goes: the planner, the flight model's ``step`` split into the JSBSim
 frames (``FGFDMExec.run()`` with the autopilot in them: the backend's ``fly``)
 and the model's wrapper around them (checks, clip, targets, reading the FDMs,
@@ -22,8 +24,12 @@ coupled alternate and each figure is the median of the repeats, because other
 processes on the machine change absolute timings by tens of percent. All times
 are CPU time of this process.
 
+Then the JSBSim frames alone (:func:`autopilot_frames`): what the autopilot system
+costs per frame, with warm and with disturbed caches. The JSON holds every figure under
+the names of the rows, the frames split under ``autopilot_frames`` and the load average.
+
 Run: ``.venv/bin/python benchmarks/bench_jsbsim.py [--quick] [--sizes 1 4 16]
-[--json PATH]``.
+[--physics-hz 10] [--repeats 5] [--no-frames] [--json PATH]``.
 """
 
 from __future__ import annotations
@@ -88,19 +94,29 @@ def ring_scenario(
     )
 
 
-def bare_run(scenario: Scenario) -> float:
-    """Trim the scenario's aircraft and step only the FDMs; wall time [s].
+def bare_run(scenario: Scenario, by_aircraft: bool = False) -> float:
+    """Trim the scenario's aircraft and step only the FDMs; CPU time [s].
 
     The aircraft are loaded as JSBSim ships them (the Python-autopilot backend
-    installs no autopilot system) and nothing but ``run()`` is called.
+    installs no autopilot system) and nothing but ``run()`` is called: frame by
+    frame across the fleet (the reference), or with ``by_aircraft`` each
+    aircraft's frames of one simulation tick in a row, as the model flies the
+    system autopilots.
     """
     start = time.process_time()
     model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend="python")
     model.reset(initial_fleet_state(scenario, make_envelope(scenario)))
     runs = [ac.run for ac in model.aircraft]
-    for _ in range(round(scenario.simulation.duration_s * 120)):
-        for run in runs:
-            run()
+    if by_aircraft:
+        per_tick = 120 // scenario.simulation.physics_hz
+        for _ in range(round(scenario.simulation.duration_s * scenario.simulation.physics_hz)):
+            for run in runs:
+                for _ in range(per_tick):
+                    run()
+    else:
+        for _ in range(round(scenario.simulation.duration_s * 120)):
+            for run in runs:
+                run()
     return time.process_time() - start
 
 
@@ -256,9 +272,11 @@ def main(argv: list[str] | None = None) -> int:
             bare, coupled, coupled_py, planner, model, frames, wrapper, setup, ratio = (
                 [] for _ in range(9)
             )
+            bare_by_aircraft = []
             status = "ok"
             for _ in range(repeats):
                 bare.append(bare_run(scenario))
+                bare_by_aircraft.append(bare_run(scenario, by_aircraft=True))
                 wall, p, m, f, d, r, status = coupled_run(scenario)
                 coupled.append(wall)
                 ratio.append(wall / bare[-1])
@@ -269,11 +287,14 @@ def main(argv: list[str] | None = None) -> int:
                 setup.append(r)
                 coupled_py.append(coupled_run(scenario, "python")[0])
             b, c, c_py = (statistics.median(x) for x in (bare, coupled, coupled_py))
+            b_ac = statistics.median(bare_by_aircraft)
             rows.append(
                 {
                     "physics_hz": physics_hz,
                     "aircraft": n,
                     "bare_s": b,
+                    "bare_by_aircraft_s": b_ac,
+                    "coupled_over_bare_by_aircraft": c / b_ac,
                     "coupled_s": c,
                     "coupled_python_autopilot_s": c_py,
                     "coupled_over_bare": c / b,
@@ -288,8 +309,9 @@ def main(argv: list[str] | None = None) -> int:
                 }
             )
             print(
-                f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s, "
-                f"coupled {c:.2f} s ({c / b:.2f}x), "
+                f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s "
+                f"(aircraft by aircraft {b_ac:.2f} s), "
+                f"coupled {c:.2f} s ({c / b:.2f}x; {c / b_ac:.2f}x), "
                 f"with the Python autopilot {c_py:.2f} s ({c_py / b:.2f}x)",
                 file=sys.stderr,
                 flush=True,
@@ -300,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     header = [
         "simulation tick [Hz]", "aircraft", "bare JSBSim [s]", "coupled run [s]",
-        "coupled / bare", "Python autopilot [s]", "Python autopilot / bare",
+        "coupled / bare", "coupled / bare aircraft by aircraft", "Python autopilot [s]",
+        "Python autopilot / bare",
         "real time x (bare)", "real time x (coupled)", "planner [s]", "flight model [s]",
         "of which JSBSim frames [s]", "of which wrapper [s]", "rest of loop [s]",
         "of which load + trim [s]",
@@ -312,7 +335,8 @@ def main(argv: list[str] | None = None) -> int:
         flag = "" if r["status"] == "ok" else f" ({r['status']})"
         cells = [
             f"{r['physics_hz']}", f"{r['aircraft']}", f"{b:.2f}", f"{c:.2f}{flag}",
-            f"{c / b:.2f}", f"{r['coupled_python_autopilot_s']:.2f}",
+            f"{c / b:.2f}", f"{r['coupled_over_bare_by_aircraft']:.2f}",
+            f"{r['coupled_python_autopilot_s']:.2f}",
             f"{r['python_autopilot_over_bare']:.2f}", f"{duration / b:.0f}",
             f"{duration / c:.0f}", f"{p:.2f}", f"{m:.2f}", f"{r['jsbsim_frames_s']:.2f}",
             f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}", f"{r['load_and_trim_s']:.2f}",
