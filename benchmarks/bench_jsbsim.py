@@ -11,8 +11,10 @@ For N c172p aircraft on a ring of radius 4 km, each flying to the opposite side
   the autopilot as a JSBSim system (the default) and, for comparison, with the
   Python autopilot.
 
-Both include the trims. Printed: wall times, the ratio coupled / bare, the
-real-time factors (simulated seconds per wall second) and where the coupled
+Bare is also measured flying each aircraft's frames of a tick in a row, as the model
+flies the system autopilots (``coupled_over_bare_by_aircraft``). Both include the
+trims, and each size is warmed up once (not measured). Printed: CPU times, the ratio
+coupled / bare, the real-time factors (simulated seconds per CPU second) and where the coupled
 run's time goes: the planner, the flight model's ``step`` split into the JSBSim
 frames (``FGFDMExec.run()`` with the autopilot in them: the backend's ``fly``)
 and the model's wrapper around them (checks, clip, targets, reading the FDMs,
@@ -22,8 +24,12 @@ coupled alternate and each figure is the median of the repeats, because other
 processes on the machine change absolute timings by tens of percent. All times
 are CPU time of this process.
 
+Then the JSBSim frames alone (:func:`autopilot_frames`): what the autopilot system
+costs per frame, with warm and with disturbed caches. The JSON holds every figure under
+the names of the rows, the frames split under ``autopilot_frames`` and the load average.
+
 Run: ``.venv/bin/python benchmarks/bench_jsbsim.py [--quick] [--sizes 1 4 16]
-[--json PATH]``.
+[--physics-hz 10] [--repeats 5] [--no-frames] [--json PATH]``.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
 import sys
 import time
@@ -38,6 +45,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+
+import numpy as np
 
 from atm_dnf.dynamics.jsbsim_model import JSBSimModel
 from atm_dnf.run.factory import make_envelope, make_planner
@@ -50,6 +59,7 @@ from atm_dnf.scenario.model import (
     SurveillanceSettings,
     World,
 )
+from atm_dnf.state import Commands
 
 
 def ring_scenario(
@@ -84,20 +94,91 @@ def ring_scenario(
     )
 
 
-def bare_run(scenario: Scenario) -> float:
-    """Trim the scenario's aircraft and step only the FDMs; wall time [s].
+def bare_run(scenario: Scenario, by_aircraft: bool = False) -> float:
+    """Trim the scenario's aircraft and step only the FDMs; CPU time [s].
 
     The aircraft are loaded as JSBSim ships them (the Python-autopilot backend
-    installs no autopilot system) and nothing but ``run()`` is called.
+    installs no autopilot system) and nothing but ``run()`` is called: frame by
+    frame across the fleet (the reference), or with ``by_aircraft`` each
+    aircraft's frames of one simulation tick in a row, as the model flies the
+    system autopilots.
     """
     start = time.process_time()
     model = JSBSimModel.from_scenario(scenario, make_envelope(scenario), autopilot_backend="python")
     model.reset(initial_fleet_state(scenario, make_envelope(scenario)))
     runs = [ac.run for ac in model.aircraft]
-    for _ in range(round(scenario.simulation.duration_s * 120)):
-        for run in runs:
-            run()
+    if by_aircraft:
+        per_tick = 120 // scenario.simulation.physics_hz
+        for _ in range(round(scenario.simulation.duration_s * scenario.simulation.physics_hz)):
+            for run in runs:
+                for _ in range(per_tick):
+                    run()
+    else:
+        for _ in range(round(scenario.simulation.duration_s * 120)):
+            for run in runs:
+                run()
     return time.process_time() - start
+
+
+def autopilot_frames(n: int, ticks: int = 40, repeats: int = 15) -> dict[str, float]:
+    """CPU time per JSBSim frame [us] of N trimmed c172p in steady flight, JSBSim frames only.
+
+    The fleets live side by side and are stepped in turn, ``repeats`` times
+    ``ticks`` batches of 12 frames (a 10 Hz tick) each; each figure is the
+    minimum over the repeats (the least disturbed by other processes).
+    ``bare`` (no autopilot system) steps frame by frame across the fleet, as
+    :func:`bare_run` does; ``bare_by_aircraft`` flies each aircraft's 12 frames
+    in a row, as the model flies the system autopilots (``SystemAutopilots.fly``),
+    and so do ``scheduler_only`` (the system installed, its update never due),
+    ``autopilot_30hz`` (the system as the coupled run flies it) and
+    ``autopilot_120hz`` (an update every frame). ``bare_disturbed`` and
+    ``autopilot_30hz_disturbed`` are ``bare`` and ``autopilot_30hz`` with 1.3 MB of
+    numpy arrays read between two batches (outside the timed part), as the loop's
+    Python work does, so the frames start with caches that no longer hold the FDMs.
+    """
+    scenario = ring_scenario(n, 60.0)
+    envelope = make_envelope(scenario)
+    commands = Commands(np.full(n, 50.0), np.zeros((n, 3)))
+    junk = [np.random.default_rng(i).random((64, 64)) for i in range(40)]
+    fleets = {}
+    for name, backend, frames_per_update in (
+        ("bare", "python", None),
+        ("bare_by_aircraft", "python", None),
+        ("scheduler_only", "jsbsim", 1e9),
+        ("autopilot_30hz", "jsbsim", None),
+        ("autopilot_120hz", "jsbsim", 1),
+        ("bare_disturbed", "python", None),
+        ("autopilot_30hz_disturbed", "jsbsim", None),
+    ):
+        model = JSBSimModel.from_scenario(scenario, envelope, autopilot_backend=backend)
+        model.reset(initial_fleet_state(scenario, envelope))
+        model.step(commands, 0.1)  # engaged and flying the command
+        if frames_per_update is not None:
+            for ac in model.aircraft:
+                ac.fdm["atm-ap/frames-per-update"] = frames_per_update
+        fleets[name] = [ac.run for ac in model.aircraft]
+    best = dict.fromkeys(fleets, math.inf)
+    for _ in range(repeats):
+        for name, runs in fleets.items():
+            disturbed = name.endswith("_disturbed")
+            by_frame = name.startswith("bare") and name != "bare_by_aircraft"
+            total = 0.0
+            for _ in range(ticks):
+                if disturbed:
+                    for array in junk:
+                        array.sum()
+                start = time.process_time()
+                if by_frame:
+                    for _ in range(12):
+                        for run in runs:
+                            run()
+                else:
+                    for run in runs:
+                        for _ in range(12):
+                            run()
+                total += time.process_time() - start
+            best[name] = min(best[name], total)
+    return {f"{name}_us_per_frame": t / (12 * ticks) / n * 1e6 for name, t in best.items()}
 
 
 class _Timed:
@@ -125,12 +206,12 @@ class _PlannerProxy:
 
 def coupled_run(
     scenario: Scenario, backend: str = "jsbsim"
-) -> tuple[float, float, float, float, float, str]:
+) -> tuple[float, float, float, float, float, float, str]:
     """Full Simulation with the autopilot ``backend``.
 
     Returns
     -------
-    (wall, planner, flight model step, JSBSim frames, diagnostics [s], status)
+    (wall, planner, flight model step, JSBSim frames, diagnostics, load + trim [s], status)
     """
     start = time.process_time()
     planner = make_planner(scenario)
@@ -144,6 +225,8 @@ def coupled_run(
     model.backend.fly = frames  # type: ignore[method-assign]
     diagnostics = _Timed(model.diagnostics)
     model.diagnostics = diagnostics  # type: ignore[method-assign]
+    load_and_trim = _Timed(model._reset)
+    model._reset = load_and_trim  # type: ignore[method-assign]
     result = sim.run()
     return (
         time.process_time() - start,
@@ -151,6 +234,7 @@ def coupled_run(
         step.seconds,
         frames.seconds,
         diagnostics.seconds,
+        load_and_trim.seconds,
         result.status,
     )
 
@@ -169,30 +253,48 @@ def main(argv: list[str] | None = None) -> int:
         default=[120, 10],
         help="simulation tick rates to measure (JSBSim integrates at 120 Hz inside either way)",
     )
+    parser.add_argument(
+        "--no-frames", action="store_true", help="skip the frames-only autopilot split"
+    )
     args = parser.parse_args(argv)
     duration = args.duration_s or (20.0 if args.quick else 60.0)
     repeats = args.repeats or (1 if args.quick else 3)
+    load_before = os.getloadavg()
     rows = []
     for physics_hz in args.physics_hz:
         for n in args.sizes:
             scenario = ring_scenario(n, duration, physics_hz=physics_hz)
-            bare, coupled, coupled_py, planner, model, frames, wrapper = ([] for _ in range(7))
+            # Warm-up (not measured): loads the compiled kernels' caches and the models.
+            warm = ring_scenario(n, 1.0, physics_hz=physics_hz)
+            bare_run(warm)
+            coupled_run(warm)
+            coupled_run(warm, "python")
+            bare, coupled, coupled_py, planner, model, frames, wrapper, setup, ratio = (
+                [] for _ in range(9)
+            )
+            bare_by_aircraft = []
             status = "ok"
             for _ in range(repeats):
                 bare.append(bare_run(scenario))
-                wall, p, m, f, d, status = coupled_run(scenario)
+                bare_by_aircraft.append(bare_run(scenario, by_aircraft=True))
+                wall, p, m, f, d, r, status = coupled_run(scenario)
                 coupled.append(wall)
+                ratio.append(wall / bare[-1])
                 planner.append(p)
                 model.append(m + d)
                 frames.append(f)
                 wrapper.append(m - f + d)
+                setup.append(r)
                 coupled_py.append(coupled_run(scenario, "python")[0])
             b, c, c_py = (statistics.median(x) for x in (bare, coupled, coupled_py))
+            b_ac = statistics.median(bare_by_aircraft)
             rows.append(
                 {
                     "physics_hz": physics_hz,
                     "aircraft": n,
                     "bare_s": b,
+                    "bare_by_aircraft_s": b_ac,
+                    "coupled_over_bare_by_aircraft": c / b_ac,
                     "coupled_s": c,
                     "coupled_python_autopilot_s": c_py,
                     "coupled_over_bare": c / b,
@@ -201,12 +303,15 @@ def main(argv: list[str] | None = None) -> int:
                     "flight_model_s": statistics.median(model),
                     "jsbsim_frames_s": statistics.median(frames),
                     "model_wrapper_s": statistics.median(wrapper),
+                    "load_and_trim_s": statistics.median(setup),
+                    "coupled_over_bare_per_repeat": ratio,
                     "status": status,
                 }
             )
             print(
-                f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s, "
-                f"coupled {c:.2f} s ({c / b:.2f}x), "
+                f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s "
+                f"(aircraft by aircraft {b_ac:.2f} s), "
+                f"coupled {c:.2f} s ({c / b:.2f}x; {c / b_ac:.2f}x), "
                 f"with the Python autopilot {c_py:.2f} s ({c_py / b:.2f}x)",
                 file=sys.stderr,
                 flush=True,
@@ -217,9 +322,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     header = [
         "simulation tick [Hz]", "aircraft", "bare JSBSim [s]", "coupled run [s]",
-        "coupled / bare", "Python autopilot [s]", "Python autopilot / bare",
+        "coupled / bare", "coupled / bare aircraft by aircraft", "Python autopilot [s]",
+        "Python autopilot / bare",
         "real time x (bare)", "real time x (coupled)", "planner [s]", "flight model [s]",
         "of which JSBSim frames [s]", "of which wrapper [s]", "rest of loop [s]",
+        "of which load + trim [s]",
     ]  # fmt: skip
     print("| " + " | ".join(header) + " |")
     print("|" + "---:|" * len(header))
@@ -228,14 +335,53 @@ def main(argv: list[str] | None = None) -> int:
         flag = "" if r["status"] == "ok" else f" ({r['status']})"
         cells = [
             f"{r['physics_hz']}", f"{r['aircraft']}", f"{b:.2f}", f"{c:.2f}{flag}",
-            f"{c / b:.2f}", f"{r['coupled_python_autopilot_s']:.2f}",
+            f"{c / b:.2f}", f"{r['coupled_over_bare_by_aircraft']:.2f}",
+            f"{r['coupled_python_autopilot_s']:.2f}",
             f"{r['python_autopilot_over_bare']:.2f}", f"{duration / b:.0f}",
             f"{duration / c:.0f}", f"{p:.2f}", f"{m:.2f}", f"{r['jsbsim_frames_s']:.2f}",
-            f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}",
+            f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}", f"{r['load_and_trim_s']:.2f}",
         ]  # fmt: skip
         print("| " + " | ".join(cells) + " |")
+    frame_rows = []
+    if not args.no_frames:
+        for n in args.sizes:
+            row = {"aircraft": n, **autopilot_frames(n)}
+            frame_rows.append(row)
+    if frame_rows:
+        print(
+            "\nJSBSim frames only, steady flight, CPU us per aircraft-frame "
+            "(minimum of 15 interleaved repeats; the system autopilot flown aircraft by "
+            "aircraft, as the model flies it)\n"
+        )
+        print(
+            "| aircraft | bare | bare, aircraft by aircraft | scheduler only | autopilot 30 Hz "
+            "| autopilot 120 Hz | bare, caches disturbed | autopilot 30 Hz, caches disturbed |"
+        )
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r in frame_rows:
+            b = r["bare_us_per_frame"]
+            cells = [f"{r['aircraft']}", f"{b:.2f}"] + [
+                f"{r[k]:.2f} (+{(r[k] / b - 1) * 100:.0f} %)"
+                for k in ("bare_by_aircraft_us_per_frame",
+                          "scheduler_only_us_per_frame", "autopilot_30hz_us_per_frame",
+                          "autopilot_120hz_us_per_frame", "bare_disturbed_us_per_frame",
+                          "autopilot_30hz_disturbed_us_per_frame")
+            ]  # fmt: skip
+            print("| " + " | ".join(cells) + " |")
+    load_after = os.getloadavg()
+    print(
+        f"\nload average (1, 5, 15 min): before {', '.join(f'{x:.2f}' for x in load_before)}; "
+        f"after {', '.join(f'{x:.2f}' for x in load_after)}"
+    )
     if args.json is not None:
-        payload = {"duration_s": duration, "repeats": repeats, "rows": rows}
+        payload = {
+            "duration_s": duration,
+            "repeats": repeats,
+            "load_average_before": list(load_before),
+            "load_average_after": list(load_after),
+            "rows": rows,
+            "autopilot_frames": frame_rows,
+        }
         args.json.write_text(json.dumps(payload, indent=2) + "\n", "utf-8")
     return 0
 

@@ -18,10 +18,13 @@ two strategies of :mod:`atm_dnf.dynamics.jsbsim_backends`:
 
 The model implements :class:`~atm_dnf.dynamics.base.FlightModel`'s hooks:
 ``_hold`` clips each new command to the envelope's static limits as one (N, 3)
-table and hands the targets to the backend, ``_check_step`` accepts whole JSBSim
-periods, ``_advance`` flies the frames, reads every aircraft once
-(:class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample`, by name) and checks it
-(:mod:`atm_dnf.dynamics.jsbsim_failures`).
+table (one compiled call) and hands the targets to the backend, ``_check_step``
+accepts whole JSBSim periods, ``_advance`` flies the frames, reads every aircraft
+once (its :class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample` properties and its
+autopilot's read-back flags, one flat list of getters) and turns the values into
+the FleetState and the failure test in one compiled pass
+(:mod:`atm_dnf.dynamics.jsbsim_readback`); an aircraft it flags is checked again
+by :mod:`atm_dnf.dynamics.jsbsim_failures`, which names the failure.
 
 The commands are *targets*: ``u`` for the true airspeed, ``omega[:, 1]`` for
 the flight-path-angle rate and ``omega[:, 2]`` for the course rate. The
@@ -56,7 +59,7 @@ the stall angle, or airspeed below 0.9 of the minimum), ``loss_of_control``
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -78,8 +81,15 @@ from atm_dnf.dynamics.jsbsim_fdm import (
     TrimError,
     TrimRequest,
     quiet_jsbsim,
+    sample_of,
 )
 from atm_dnf.dynamics.jsbsim_models_dir import PrivateModels
+from atm_dnf.dynamics.jsbsim_readback import (
+    clip_targets,
+    fleet_readback,
+    frame_parameters,
+    readback_columns,
+)
 from atm_dnf.geodesy import FastLocalFrame, LocalFrame
 from atm_dnf.profiles import AircraftProfile
 from atm_dnf.scenario.aircraft import profiles_for_agents
@@ -92,12 +102,15 @@ from atm_dnf.state import (
     FleetState,
     FloatArray,
 )
-from atm_dnf.units import ft_to_m
 from autopilot import AutopilotGains, TrimPoint
-from autopilot.pid import wrap_pi
 
 #: Values of ``autopilot_backend``.
 AUTOPILOT_BACKENDS = tuple(BACKENDS)
+
+#: Number of FdmSample fields: the first columns of a read-back row.
+_N_FIELDS = len(FdmSample._fields)
+_BODY_RATE_COLUMNS = [FdmSample._fields.index(f) for f in ("p_radps", "q_radps", "r_radps")]
+"""Columns of p, q, r in the read-back table (FdmSample's field order)."""
 
 
 @dataclass(frozen=True)
@@ -238,7 +251,13 @@ class JSBSimModel(FlightModel):
         )
         self.aircraft: list[JSBSimAircraft] = []
         self.trim_log: list[str] = []
-        self._samples: list[FdmSample] = []  # every aircraft's state after the last read
+        # The end-of-step read-back: every aircraft's FdmSample properties, then its
+        # autopilot's read-back flags, as one flat list of getters (made at the reset).
+        self._getters: list[Callable[[], float]] = []
+        self._width = _N_FIELDS + len(self.backend.readback_properties)
+        self._columns = readback_columns(_N_FIELDS if self.backend.readback_properties else -1)
+        self._frame_parameters = frame_parameters(self._fast_frame)
+        self._values = np.zeros((self.n_agents, self._width))  # the last read-back
         self._thresholds = [
             FailureThresholds.from_si(
                 min_agl_m=p.failure.min_agl_m,
@@ -251,6 +270,21 @@ class JSBSimModel(FlightModel):
             )
             for p in self.profiles
         ]
+        # (N, 6) thresholds in the read-back kernel's order (JSBSim's units)
+        self._limits = np.array(
+            [
+                (
+                    t.min_agl_ft,
+                    t.stall_alpha_rad,
+                    t.min_airspeed_fps,
+                    t.max_bank_rad,
+                    t.min_pitch_rad,
+                    t.max_pitch_rad,
+                )
+                for t in self._thresholds
+            ],
+            dtype=float,
+        ).reshape(self.n_agents, 6)
         # (low, high) bounds of (speed, flight-path rate, course rate), shape (N, 3) each
         self._target_bounds: tuple[FloatArray, FloatArray] | None = None
         if envelope is not None:
@@ -359,8 +393,17 @@ class JSBSimModel(FlightModel):
             setups.append(AutopilotSetup(self._gains[i], profile.autopilot_limits(), trim_point))
         samples = [ac.read() for ac in self.aircraft]
         backend.engage(self.aircraft, setups, [airframe_of(s, self._fast_frame) for s in samples])
-        self._read_fleet()
-        state = self._fleet_state(initial.active)
+        flags = backend.readback_getters()
+        n_flags = len(backend.readback_properties)
+        self._getters = [
+            g
+            for i, ac in enumerate(self.aircraft)
+            for g in (*ac.getters, *flags[i * n_flags : (i + 1) * n_flags])
+        ]
+        table = self._read_state()
+        state = FleetState(
+            table[:, 0:3], table[:, 3:6], table[:, 6], initial.active.copy(), self._body_rates()
+        )
         self._env_saturated = np.zeros(self.n_agents, dtype=bool)
         self._saturation_stale = True
         self._logged_flown = np.column_stack([state.speed_mps, np.zeros((self.n_agents, 2))])
@@ -390,65 +433,79 @@ class JSBSimModel(FlightModel):
         """
         n = self.n_agents
         # One (N, 3) table of the flown targets (speed, flight-path rate, course rate),
-        # clipped against (N, 3) bounds made once: a handful of numpy calls per tick.
-        flown = np.empty((n, 3))
-        flown[:, 0] = commands.u_mps
-        flown[:, 1:] = commands.omega_radps[:, ELEVATION:]
+        # clipped against (N, 3) bounds made once, in one compiled call.
         if self._target_bounds is not None:
             low, high = self._target_bounds
-            clipped = np.minimum(np.maximum(flown, low), high)
-            self._held_saturated = (clipped != flown).any(axis=1)
+            flown = np.empty((n, 3))
+            saturated = np.empty(n, dtype=bool)
+            clip_targets(commands.u_mps, commands.omega_radps, low, high, flown, saturated)
+            self._held_saturated = saturated
         else:
-            clipped = flown
+            flown = np.empty((n, 3))
+            flown[:, 0] = commands.u_mps
+            flown[:, 1:] = commands.omega_radps[:, ELEVATION:]
             self._held_saturated = np.zeros(n, dtype=bool)
         self._saturation_stale = True
-        self._held_flown = clipped
-        self.backend.set_targets(clipped.tolist())
+        self._held_flown = flown
+        self.backend.set_targets(flown.tolist())
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         """Fly the held command for the accepted step; ``last_saturated`` is True where
         an envelope limit shaped the command flown during it."""
         backend = self.backend
-        backend.fly(self._n_frames, self._samples)
-        self._read_fleet()
+        backend.fly(self._n_frames, self.last_samples() if backend.needs_samples else [])
+        table = self._read_state()
         self._logged_flown = self._held_flown
         # The latest autopilot update governs every JSBSim step until the next one.
-        env_saturated = backend.envelope_saturated()
+        env_saturated = backend.envelope_saturated(self._values[:, _N_FIELDS:])
         if env_saturated is not None:
             self._env_saturated = env_saturated
             self._saturation_stale = True
         if self._saturation_stale:
             self.last_saturated = self._held_saturated | self._env_saturated
             self._saturation_stale = False
-        return self._fleet_state(self.state.active)
+        return FleetState(
+            table[:, 0:3], table[:, 3:6], table[:, 6], self.state.active.copy(), self._body_rates()
+        )
+
+    def _read_state(self) -> FloatArray:
+        """Read every aircraft once, check it; the FleetState table, shape (N, 7).
+
+        One flat read of every getter into ``self._values`` (N, K), one compiled
+        pass (:func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback`) for the
+        NED position, the velocity angles, the airspeed [m/s] and the failure
+        test; an aircraft it flags goes through the exact checks, which raise
+        :class:`FlightModelFailure` naming the failure.
+        """
+        n = self.n_agents
+        values = np.array([g() for g in self._getters]).reshape(n, self._width)
+        self._values = values
+        table = np.empty((n, 7))
+        suspect = fleet_readback(
+            values, _N_FIELDS, self._columns, self._limits, self._frame_parameters, table
+        )
+        if suspect >= 0:
+            self.backend.check()
+            check_samples(self.last_samples(), self._thresholds)
+        return table
+
+    def _body_rates(self) -> FloatArray:
+        """Body rates (p, q, r) [rad/s] of the last read-back, shape (N, 3) (JSBSim's
+        ``velocities/p-rad_sec`` ...: what ATTITUDE's rate fields carry)."""
+        return self._values[:, _BODY_RATE_COLUMNS].copy()
+
+    def last_samples(self) -> list[FdmSample]:
+        """Every aircraft's FdmSample of the last read-back (the end of the last step or
+        the reset), built on demand: the per-step path keeps the values as one array."""
+        return [sample_of(row) for row in self._values[:, :_N_FIELDS].tolist()]
 
     def _read_fleet(self) -> list[FdmSample]:
-        """Read every aircraft once and check it for failures (raises FlightModelFailure)."""
+        """Read every aircraft once and check it for failures (raises FlightModelFailure);
+        the Python autopilot's read between the frames of a step."""
         samples = [ac.read() for ac in self.aircraft]
-        self._samples = samples
         self.backend.check()
         check_samples(samples, self._thresholds)
         return samples
-
-    def _fleet_state(self, active: np.ndarray) -> FleetState:
-        to_ned = self._fast_frame.geodetic_to_ned
-        # One array, four views: (north, east, down, bank, gamma, course, airspeed, p, q, r).
-        table = np.array(
-            [
-                (
-                    *to_ned(s.lat_deg, s.lon_deg, s.alt_m),
-                    s.bank_rad,
-                    s.gamma_rad,
-                    wrap_pi(s.course_rad),
-                    ft_to_m(s.airspeed_fps),
-                    s.p_radps,
-                    s.q_radps,
-                    s.r_radps,
-                )
-                for s in self._samples
-            ]
-        )
-        return FleetState(table[:, 0:3], table[:, 3:6], table[:, 6], active.copy(), table[:, 7:10])
 
     # --- diagnostics --------------------------------------------------------------------
 
