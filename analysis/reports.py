@@ -48,6 +48,7 @@ import pandas as pd
 from analysis import statistics
 from analysis.metrics import MINIMA, model_deviation, physical_scale_reason, run_metrics
 from atm_dnf.run.reader import (
+    RunFolder,
     is_complete,
     read_batch_record,
     read_manifest,
@@ -64,9 +65,17 @@ LABELS = ("source", "kind", "index", "encounter", "model", "seed")
 NOT_METRICS = {"run_id", "status", "reason", "wall_time_s", "minima_reason", *LABELS}
 
 
-def folder_metrics(folder: Path) -> dict[str, float]:
-    """Metrics of one run folder (the batch worker's post-processing step)."""
-    run = read_run_folder(folder)
+def folder_metrics(folder: Path | RunFolder) -> dict[str, float]:
+    """Metrics of one run folder (the batch worker's post-processing step).
+
+    Parameters
+    ----------
+    folder : Path or RunFolder
+        A written run folder (read back here), or what the writer returned
+        (:func:`atm_dnf.run.folder.write_run_tables`: the same tables in memory, so
+        nothing is re-read; the metrics are equal either way, tested).
+    """
+    run = folder if isinstance(folder, RunFolder) else read_run_folder(folder)
     out = run_metrics(run.states, run.summary, run.manifest)
     out["guard_activations"] = float(run.manifest.get("guard_activations", 0))
     return out

@@ -2,7 +2,12 @@
 
 Both go through one code path: a ``concurrent.futures.Executor`` (a
 ``ProcessPoolExecutor`` with the ``spawn`` start method, or the executor of a
-``distributed.Client``), ``submit`` per run, ``as_completed`` to collect.
+``distributed.Client``), ``submit`` per unit of work, ``as_completed`` to collect.
+A unit is an ensemble (:func:`pack`): the runs still to do whose scenarios share
+an :func:`~atm_dnf.run.ensemble.ensemble_key`, in chunks of at most
+:data:`ENSEMBLE_MAX_RUNS` and at least ``2 x jobs`` chunks in all, flown as one
+vectorised simulation by :func:`~atm_dnf.batch.job.run_ensemble`; every other
+run is a unit of its own. Each run of an ensemble is still published alone.
 Runs already published in ``DIR/runs`` are skipped without being submitted,
 so an interrupted batch run again finishes only the rest; leftover
 ``DIR/.tmp-*`` staging folders of a killed batch (each holds atm-dnf's marker)
@@ -21,7 +26,9 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
+import itertools
 import json
+import math
 import multiprocessing
 import os
 import shutil
@@ -41,7 +48,7 @@ from atm_dnf.batch.job import (
     final_dir,
     read_record,
     record_failure,
-    run_one,
+    run_ensemble,
 )
 from atm_dnf.batch.like_for_like import like_for_like
 from atm_dnf.batch.progress import ProgressBar
@@ -52,6 +59,44 @@ from atm_dnf.outputs import read_marker
 PLAN = "batch_plan.json"
 SCHEDULER_TIMEOUT_S = 10.0
 """Longest wait for a Dask scheduler to answer [s]."""
+ENSEMBLE_MAX_RUNS = 50
+"""Most runs flown as one ensemble (one unit of work). At 50 pairwise encounters the
+loop's per-tick cost is shared so widely that writing the folders dominates."""
+UNITS_PER_JOB = 2
+"""At least this many ensembles per worker, so that every worker stays busy."""
+
+
+def pack(
+    runs: Sequence[RunSpec], jobs: int, max_runs: int = ENSEMBLE_MAX_RUNS
+) -> list[list[RunSpec]]:
+    """Units of work: runs of one ensemble key together, every other run alone.
+
+    Runs of one key are ordered by duration (so an ensemble's encounters stop at
+    about the same time) and cut into equal chunks of at most ``max_runs``, with at
+    least ``UNITS_PER_JOB * jobs`` units over all keys when there are enough runs.
+    ``max_runs = 1`` flies every run alone. The result depends only on the runs and
+    the two numbers, never on the executor.
+    """
+    from atm_dnf.run.ensemble import ensemble_key
+
+    groups: dict[Any, list[RunSpec]] = {}
+    units: list[list[RunSpec]] = []
+    for spec in runs:
+        key = ensemble_key(spec.scenario) if max_runs > 1 else None
+        if key is None:
+            units.append([spec])
+        else:
+            groups.setdefault(key, []).append(spec)
+    packable = sum(len(g) for g in groups.values())
+    if packable == 0:
+        return units
+    size = max(1, min(max_runs, math.ceil(packable / (UNITS_PER_JOB * max(1, jobs)))))
+    for group in groups.values():
+        group.sort(key=lambda r: r.scenario.simulation.duration_s)
+        chunks = math.ceil(len(group) / size)
+        bounds = [round(k * len(group) / chunks) for k in range(chunks + 1)]
+        units.extend(group[a:b] for a, b in itertools.pairwise(bounds))
+    return units
 
 
 def study_hash(study: Study) -> str:
@@ -223,6 +268,7 @@ def run_batch(
     progress: ProgressBar | None = None,
     retry_failed: bool = False,
     executor: cf.Executor | None = None,
+    ensemble_runs: int = ENSEMBLE_MAX_RUNS,
 ) -> list[dict[str, Any]]:
     """Run every run of ``study`` not yet published in ``out``; return all records.
 
@@ -243,6 +289,8 @@ def run_batch(
     executor : Executor, optional
         One already made by :func:`make_executor` (the CLI connects before writing);
         default: made here from ``jobs`` and ``scheduler`` when there is work.
+    ensemble_runs : int
+        Most runs per ensemble (:func:`pack`); 1 flies every run alone.
 
     Raises
     ------
@@ -274,16 +322,23 @@ def run_batch(
         if progress is not None:
             progress.update("ok", skipped=True)
     if todo:
+        units = pack(todo, jobs, ensemble_runs)
         with _executor(executor, jobs, scheduler) as pool:
-            futures = {pool.submit(run_one, spec, out, post): spec for spec in todo}
+            futures = {pool.submit(run_ensemble, unit, out, post): unit for unit in units}
             for future in cf.as_completed(futures):
                 try:
-                    record = future.result()  # run_one records failures of the run itself
+                    records = future.result()  # the job records failures of the runs itself
                 except BrokenProcessPool:
                     raise  # a worker process died: stop; running again resumes
                 except Exception as err:  # the worker could not report (Dask: worker lost)
-                    record = record_failure(futures[future], out, f"{type(err).__name__}: {err}")
-                if progress is not None:
-                    progress.update(str(record.get("status")), bool(record.get("skipped")))
+                    reason = f"{type(err).__name__}: {err}"
+                    records = [
+                        read_record(final_dir(out, spec.run_id))
+                        or record_failure(spec, out, reason)
+                        for spec in futures[future]
+                    ]
+                for record in records:
+                    if progress is not None:
+                        progress.update(str(record.get("status")), bool(record.get("skipped")))
     published = (read_record(final_dir(out, spec.run_id)) for spec in study.runs)
     return [r for r in published if r is not None]

@@ -1,4 +1,4 @@
-"""One batch run inside a worker process: simulate, measure, publish atomically.
+"""Batch runs inside a worker process: simulate, measure, publish atomically.
 
 The run folder is written to ``DIR/.tmp-<id>-<nonce>`` (made first with
 atm-dnf's marker, :data:`atm_dnf.outputs.MARKER`, so that a batch resumed after
@@ -8,6 +8,13 @@ folders. ``DIR/runs/<id>/batch_run.json`` is the run's record: its labels,
 geometry, status, reason, wall time and metrics. A run that is already
 published is not run again; a run that raises is recorded as failed with the
 reason (the batch goes on).
+
+:func:`run_ensemble` flies a list of compatible runs as one vectorised
+ensemble (:mod:`atm_dnf.run.ensemble`) and publishes each run as above, run by
+run; if the ensemble fails, its runs are flown one by one by :func:`run_one`,
+so a failing run is recorded with its own reason and the others lose nothing.
+The metrics (``post``) are computed from the tables the writer just wrote, in
+memory (:func:`atm_dnf.run.folder.write_run_tables`), not by reading the files back.
 """
 
 from __future__ import annotations
@@ -19,12 +26,16 @@ import shutil
 import time
 import traceback
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from atm_dnf.batch.study import RunSpec
 from atm_dnf.outputs import Owner, write_marker
+from atm_dnf.run.reader import RunFolder
+
+if TYPE_CHECKING:
+    from atm_dnf.run.simulation import RunResult
 
 RECORD = "batch_run.json"
 RUNS = "runs"
@@ -33,8 +44,9 @@ TMP_PREFIX = ".tmp-"
 STAGING_OWNER = "batch-run"
 """The marker's command in a run's staging folder."""
 
-PostProcess = Callable[[Path], dict[str, float]]
-"""Metrics of a written run folder (computed in the worker, stored in the record)."""
+PostProcess = Callable[[RunFolder], dict[str, float]]
+"""Metrics of a written run folder, given its tables as the writer wrote them
+(computed in the worker, stored in the record)."""
 
 
 def final_dir(out: Path, ident: str) -> Path:
@@ -72,7 +84,7 @@ def make_staging(out: Path, ident: str) -> Path:
 
 
 def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[str, Any]:
-    """Run ``spec`` unless already published; return its record.
+    """Run ``spec`` alone unless already published; return its record.
 
     Parameters
     ----------
@@ -82,28 +94,121 @@ def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[s
     post : callable, optional
         Metrics of the run folder, stored in the record.
     """
-    from atm_dnf.run.execute import execute_run
+    from atm_dnf.run.execute import simulate
 
-    final = final_dir(out, spec.run_id)
-    existing = read_record(final)
+    existing = _published(out, spec)
     if existing is not None:
-        existing["skipped"] = True
         return existing
-    tmp = make_staging(out, spec.run_id)
     started = time.perf_counter()
-    status, reason = "failed", ""
     try:
-        outcome = execute_run(spec.scenario, tmp, plots=False)
-        status, reason = outcome.status, outcome.reason
+        result = simulate(spec.scenario)
     except Exception as err:  # any crash of one run is recorded, the batch goes on
-        reason = f"{type(err).__name__}: {err}".replace("\n", " ")
+        tmp = make_staging(out, spec.run_id)
+        (tmp / "traceback.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        return _publish_record(spec, out, tmp, "failed", _reason(err), started, {})
+    return publish_result(spec, out, result, post, started)
+
+
+def run_ensemble(
+    specs: Sequence[RunSpec], out: Path, post: PostProcess | None = None
+) -> list[dict[str, Any]]:
+    """Run ``specs`` (one common ensemble key) as one ensemble; the record of each.
+
+    Runs already published are skipped. A single run, or an ensemble that fails
+    (:class:`~atm_dnf.run.ensemble.EnsembleFailure` or any other error), is flown
+    run by run with :func:`run_one`.
+
+    Parameters
+    ----------
+    specs : sequence of RunSpec
+        Runs whose scenarios share one :func:`~atm_dnf.run.ensemble.ensemble_key`.
+    out : Path
+        The batch folder.
+    post : callable, optional
+        Metrics of each run folder, stored in its record.
+
+    Returns
+    -------
+    list of dict
+        One record per run of ``specs``, in order.
+    """
+    from atm_dnf.run.ensemble import EnsembleSimulation
+
+    records: dict[str, dict[str, Any]] = {}
+    todo = []
+    for spec in specs:
+        existing = _published(out, spec)
+        if existing is not None:
+            records[spec.run_id] = existing
+        else:
+            todo.append(spec)
+    results = None
+    if len(todo) > 1:
+        started = time.perf_counter()
+        try:
+            results = EnsembleSimulation([spec.scenario for spec in todo]).run()
+        except Exception:  # flown one by one below: each run says for itself what failed
+            results = None
+        share = (time.perf_counter() - started) / len(todo)
+    for i, spec in enumerate(todo):
+        if results is None:
+            records[spec.run_id] = run_one(spec, out, post)
+        else:  # this run's share of the ensemble's wall time, then its own writing
+            begun = time.perf_counter() - share
+            records[spec.run_id] = publish_result(spec, out, results[i], post, begun)
+    return [records[spec.run_id] for spec in specs]
+
+
+def publish_result(
+    spec: RunSpec, out: Path, result: RunResult, post: PostProcess | None, started: float
+) -> dict[str, Any]:
+    """Write ``result``'s run folder to a staging folder, measure it, publish it; its record.
+
+    ``started`` is the :func:`time.perf_counter` reading the record's wall time
+    counts from.
+    """
+    from atm_dnf.run.folder import write_run_tables
+
+    tmp = make_staging(out, spec.run_id)
+    status, reason = "failed", ""
+    tables = None
+    try:
+        tables = write_run_tables(result, tmp)
+        status, reason = result.status, result.reason
+    except Exception as err:  # a folder that cannot be written is this run's failure
+        reason = _reason(err)
         (tmp / "traceback.txt").write_text(traceback.format_exc(), encoding="utf-8")
     metrics: dict[str, float] = {}
-    if post is not None and (tmp / "manifest.json").is_file():
+    if post is not None and tables is not None:
         try:
-            metrics = post(tmp)
+            metrics = post(tables)
         except Exception as err:  # metrics of a broken folder: keep the run, say why
             reason = (reason + "; " if reason else "") + f"metrics: {type(err).__name__}: {err}"
+    return _publish_record(spec, out, tmp, status, reason, started, metrics)
+
+
+def _published(out: Path, spec: RunSpec) -> dict[str, Any] | None:
+    """The record of ``spec`` if already published (marked skipped), else None."""
+    existing = read_record(final_dir(out, spec.run_id))
+    if existing is not None:
+        existing["skipped"] = True
+    return existing
+
+
+def _reason(err: BaseException) -> str:
+    return f"{type(err).__name__}: {err}".replace("\n", " ")
+
+
+def _publish_record(
+    spec: RunSpec,
+    out: Path,
+    tmp: Path,
+    status: str,
+    reason: str,
+    started: float,
+    metrics: dict[str, float],
+) -> dict[str, Any]:
+    """Write ``batch_run.json`` into ``tmp`` and publish ``tmp`` as the run's folder."""
     record = {
         "run_id": spec.run_id,
         "labels": dict(spec.labels),
@@ -114,7 +219,7 @@ def run_one(spec: RunSpec, out: Path, post: PostProcess | None = None) -> dict[s
         "metrics": metrics,
     }
     (tmp / RECORD).write_text(json.dumps(_jsonable(record), indent=2), encoding="utf-8")
-    publish(tmp, final)
+    publish(tmp, final_dir(out, spec.run_id))
     return record
 
 

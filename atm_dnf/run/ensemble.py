@@ -77,7 +77,10 @@ def ensemble_key(scenario: Scenario) -> Hashable | None:
         or scenario.surveillance.intruders
     ):
         return None
-    radius = make_planner(scenario).neighbour_radius_m
+    try:
+        radius = make_planner(scenario).neighbour_radius_m
+    except Exception:  # a planner that cannot be built fails alone, with its own reason
+        return None
     if radius not in (None, 0.0):
         return None
     return (

@@ -32,7 +32,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.metrics import model_deviation, pair_metrics, trajectories_from_states
-from atm_dnf.run.reader import read_run_folder, read_table
+from atm_dnf.run.reader import RunFolder, read_run_folder, read_table
 
 NEVER_REACHED_FACTOR = 2.0
 """A run that never reaches its goal counts as this many times its duration [-]."""
@@ -126,7 +126,7 @@ def min_separation_ratio(states: pd.DataFrame, radius_m: Mapping[str, float]) ->
     return float(ratio.min()) if ratio.notna().any() else math.nan
 
 
-def run_metrics(folder: Path) -> dict[str, float]:
+def run_metrics(folder: Path | RunFolder) -> dict[str, float]:
     """The one-model objectives of a run folder (the batch worker's post-processing step).
 
     Returns
@@ -134,7 +134,7 @@ def run_metrics(folder: Path) -> dict[str, float]:
     dict
         ``min_separation_ratio`` [clearances] and ``reach_time_s`` [s].
     """
-    run = read_run_folder(folder)
+    run = folder if isinstance(folder, RunFolder) else read_run_folder(folder)
     duration = float(run.scenario_table().get("simulation", {}).get("duration_s", math.nan))
     return {
         "min_separation_ratio": min_separation_ratio(run.states, run.radii_m()),
