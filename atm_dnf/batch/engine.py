@@ -90,7 +90,7 @@ def pack(
     packable = sum(len(g) for g in groups.values())
     if packable == 0:
         return units
-    size = max(1, min(max_runs, math.ceil(packable / (UNITS_PER_JOB * max(1, jobs)))))
+    size = max(1, min(max_runs, packable // (UNITS_PER_JOB * max(1, jobs))))
     for group in groups.values():
         group.sort(key=lambda r: r.scenario.simulation.duration_s)
         chunks = math.ceil(len(group) / size)

@@ -33,8 +33,8 @@ import pandas as pd
 
 from atm_dnf._version import __version__
 from atm_dnf.geodesy import LocalFrame
-from atm_dnf.run.reader import RunFolder
 from atm_dnf.run.monitors import livelock_events, with_monitor_columns, write_monitors
+from atm_dnf.run.reader import RunFolder
 from atm_dnf.run.simulation import RunResult
 from atm_dnf.run.summary import (
     arrival_tolerances,

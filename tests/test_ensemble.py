@@ -1,0 +1,239 @@
+"""Ensembles: per-encounter run folders byte-identical to flying each alone, through the engine.
+
+A mixed study (pairwise encounters of three resolvers and different durations, and
+shipped 2-, 3- and 4-agent scenarios set to the same rates with other durations) is
+run by the real batch engine on a spawned process pool three times: every run alone
+(``ensemble_runs=1``), in ensembles, and in ensembles again; then in ensembles on a
+real Dask scheduler with two worker processes. Every file of every run folder must
+be byte-identical between the four, apart from the fields of
+:data:`PER_PROCESS_FIELDS`.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import json
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from analysis.reports import folder_metrics
+from atm_dnf.batch import RunSpec, Study, load_study, run_batch, run_id
+from atm_dnf.batch.engine import ENSEMBLE_MAX_RUNS, UNITS_PER_JOB, make_executor, pack
+from atm_dnf.batch.job import RECORD, _jsonable, read_record, run_ensemble
+from atm_dnf.outputs import MARKER
+from atm_dnf.paths import scenarios_dir
+from atm_dnf.run.ensemble import EnsembleSimulation, ensemble_key
+from atm_dnf.run.folder import package_versions
+from atm_dnf.scenario.loader import load_scenario
+from atm_dnf.scenario.model import Scenario
+
+pytestmark = pytest.mark.xdist_group("ensemble_runs")
+
+PAIRWISE = scenarios_dir() / "studies" / "pairwise_random.toml"
+PAIRWISE_ENCOUNTERS = 4  # x 3 resolvers
+SHIPPED = {  # scenario -> duration [s]: each stops at another tick than its neighbours
+    "headon_2agents": 3.0,
+    "crossing_90deg": 4.5,
+    "vertical_3agents": 2.02,
+    "seed_4agents": 5.0,
+    "relations_3agents": 2.5,  # another [planner] table: another ensemble key
+}
+PER_PROCESS_FIELDS = {
+    "manifest.json": ("wall_time_s",),
+    RECORD: ("wall_time_s",),
+    MARKER: ("created_utc", "pid"),
+}
+"""The only fields allowed to differ between two batches: the wall time of the run, and
+when and by which process atm-dnf's marker of the (staging) folder was written."""
+MIN_METRICS = 30  # a record holds every metric of analysis.metrics.run_metrics
+
+
+def _shipped(name: str, duration_s: float) -> Scenario:
+    sc = load_scenario(scenarios_dir() / f"{name}.toml")
+    sim = dataclasses.replace(
+        sc.simulation, physics_hz=100, planner_hz=100, log_hz=50, duration_s=duration_s
+    )
+    return dataclasses.replace(sc, simulation=sim)
+
+
+def _spec(sc: Scenario, resolver: str) -> RunSpec:
+    labels = {"source": sc.name, "kind": "file", "index": 0, "encounter": sc.name}
+    labels |= {"model": "kinematic", "seed": 0, "planner.resolver": resolver}
+    return RunSpec(run_id(sc), sc, labels)
+
+
+@pytest.fixture(scope="module")
+def mixed_study() -> Study:
+    pairwise = load_study(PAIRWISE)
+    names = list(dict.fromkeys(r.labels["encounter"] for r in pairwise.runs))
+    keep = set(names[:PAIRWISE_ENCOUNTERS])
+    runs = [r for r in pairwise.runs if r.labels["encounter"] in keep]
+    runs += [_spec(_shipped(n, d), "dnf") for n, d in SHIPPED.items()]
+    return Study("mixed", "", PAIRWISE, pairwise.grid_keys, tuple(runs))
+
+
+@pytest.fixture(scope="module")
+def pool() -> Iterator[cf.Executor]:
+    with make_executor(1, None) as executor:
+        yield executor
+
+
+@pytest.fixture(scope="module")
+def batches(
+    mixed_study: Study, pool: cf.Executor, tmp_path_factory: pytest.TempPathFactory
+) -> dict[str, Path]:
+    """The mixed study flown alone, in ensembles, and in ensembles again (one spawned worker)."""
+    out = {}
+    for name, size in (("alone", 1), ("ensemble", ENSEMBLE_MAX_RUNS), ("again", ENSEMBLE_MAX_RUNS)):
+        out[name] = tmp_path_factory.mktemp(name)
+        records = run_batch(
+            mixed_study, out[name], post=folder_metrics, executor=pool, ensemble_runs=size
+        )
+        assert [r["status"] for r in records] == ["ok"] * len(mixed_study.runs)
+    return out
+
+
+def _without(text: str, fields: tuple[str, ...]) -> str:
+    """A JSON text with the lines of ``fields`` removed (everything else byte for byte)."""
+    for name in fields:
+        text, n = re.subn(rf'\n *"{name}": [^\n]*', "", text)
+        assert n == 1, f"{name} is expected once"
+    return text
+
+
+def _folder_bytes(folder: Path) -> dict[str, bytes]:
+    """Every file of a run folder, the per-process fields taken out."""
+    files = {}
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        name = path.relative_to(folder).as_posix()
+        data = path.read_bytes()
+        if name in PER_PROCESS_FIELDS:
+            data = _without(data.decode("utf-8"), PER_PROCESS_FIELDS[name]).encode("utf-8")
+        files[name] = data
+    return files
+
+
+def _assert_same_folders(study: Study, a: Path, b: Path) -> None:
+    for spec in study.runs:
+        left = _folder_bytes(a / "runs" / spec.run_id)
+        right = _folder_bytes(b / "runs" / spec.run_id)
+        assert sorted(left) == sorted(right), spec.scenario.name
+        for name in left:
+            assert left[name] == right[name], f"{spec.scenario.name}: {name} differs"
+
+
+def test_the_mixed_study_packs_into_ensembles(mixed_study: Study) -> None:
+    units = pack(mixed_study.runs, jobs=1)
+    sizes = sorted(len(u) for u in units)
+    # dnf (4 pairwise + 4 shipped), mvp (4), none (4) pack; relations_3agents flies alone
+    assert sum(sizes) == len(mixed_study.runs) == 17
+    assert sizes.count(1) >= 1 and max(sizes) > 1
+    assert len(units) >= UNITS_PER_JOB
+    for unit in units:
+        assert len({ensemble_key(s.scenario) for s in unit}) == 1
+
+
+@pytest.mark.slow
+def test_ensemble_folders_are_byte_identical_to_flying_alone(
+    mixed_study: Study, batches: dict[str, Path]
+) -> None:
+    _assert_same_folders(mixed_study, batches["alone"], batches["ensemble"])
+
+
+@pytest.mark.slow
+def test_repeated_ensembles_are_byte_identical(
+    mixed_study: Study, batches: dict[str, Path]
+) -> None:
+    _assert_same_folders(mixed_study, batches["ensemble"], batches["again"])
+
+
+@pytest.mark.slow
+def test_metrics_from_memory_equal_the_folder_read_back(
+    mixed_study: Study, batches: dict[str, Path]
+) -> None:
+    for spec in mixed_study.runs:
+        folder = batches["ensemble"] / "runs" / spec.run_id
+        record = read_record(folder)
+        assert record is not None
+        # as the record stores them (NaN as null): equal, every metric exactly
+        assert record["metrics"] == json.loads(json.dumps(_jsonable(folder_metrics(folder))))
+        assert len(record["metrics"]) >= MIN_METRICS
+
+
+@pytest.mark.slow
+def test_dask_ensembles_give_the_same_folders(
+    mixed_study: Study, batches: dict[str, Path], tmp_path: Path
+) -> None:
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        executor = client.get_executor(pure=False)
+        records = run_batch(mixed_study, tmp_path, post=folder_metrics, executor=executor)
+    assert [r["status"] for r in records] == ["ok"] * len(mixed_study.runs)
+    _assert_same_folders(mixed_study, batches["ensemble"], tmp_path)
+
+
+def test_a_failing_ensemble_flies_its_runs_alone(tmp_path: Path) -> None:
+    good = _shipped("headon_2agents", 0.5)
+    broken = dataclasses.replace(
+        good, name="broken", planner=dataclasses.replace(good.planner, resolver="bogus")
+    )
+    specs = [
+        _spec(good, "dnf"),
+        _spec(broken, "bogus"),
+        _spec(_shipped("crossing_90deg", 0.3), "dnf"),
+    ]
+    with pytest.raises(ValueError, match="ensemble key"):
+        EnsembleSimulation([s.scenario for s in specs])
+    records = run_ensemble(specs, tmp_path)
+    assert [r["status"] for r in records] == ["ok", "failed", "ok"]
+    assert "unknown resolver 'bogus'" in records[1]["reason"]
+    assert all((tmp_path / "runs" / s.run_id / RECORD).is_file() for s in specs)
+    again = run_ensemble(specs, tmp_path)  # published: skipped, not flown again
+    assert all(r.get("skipped") for r in again)
+
+
+def test_only_compatible_scenarios_have_an_ensemble_key() -> None:
+    base = _shipped("headon_2agents", 1.0)
+    assert ensemble_key(base) is not None
+    sim = base.simulation
+    assert (
+        ensemble_key(dataclasses.replace(base, simulation=dataclasses.replace(sim, model="jsbsim")))
+        is None
+    )
+    flyable = dataclasses.replace(sim, speed_policy="flyable")
+    assert ensemble_key(dataclasses.replace(base, simulation=flyable)) is None
+    mavlink = dataclasses.replace(base.surveillance, kind="mavlink")
+    assert ensemble_key(dataclasses.replace(base, surveillance=mavlink)) is None
+    sensing = dataclasses.replace(base.planner, sensing_radius_m=0.3)
+    assert ensemble_key(dataclasses.replace(base, planner=sensing)) is None
+    faster = dataclasses.replace(sim, physics_hz=200, planner_hz=200)
+    assert ensemble_key(dataclasses.replace(base, simulation=faster)) != ensemble_key(base)
+    longer = dataclasses.replace(sim, duration_s=9.0)  # durations differ inside an ensemble
+    assert ensemble_key(dataclasses.replace(base, simulation=longer)) == ensemble_key(base)
+
+
+def test_pack_bounds_and_spreads_the_units(mixed_study: Study) -> None:
+    pairwise = load_study(PAIRWISE).runs[:120]
+    for jobs in (1, 2, 8):
+        units = pack(pairwise, jobs)
+        assert sorted(r.run_id for u in units for r in u) == sorted(r.run_id for r in pairwise)
+        assert max(len(u) for u in units) <= ENSEMBLE_MAX_RUNS
+        assert len(units) >= UNITS_PER_JOB * jobs
+    assert all(len(u) == 1 for u in pack(pairwise, 1, max_runs=1))
+
+
+def test_package_versions_are_fresh_dicts_of_one_lookup() -> None:
+    first = package_versions()
+    first["numpy"] = "changed"
+    assert package_versions()["numpy"] != "changed"
+    assert package_versions() == package_versions()
