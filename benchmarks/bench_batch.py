@@ -1,88 +1,135 @@
-"""Batch throughput: pairwise kinematic encounters per CPU-minute, speed-up from 1 to 2 workers.
+"""Batch throughput: complete pairwise kinematic runs per CPU-minute, ensembles against alone.
 
-Runs the first ``--encounters`` encounters of ``scenarios/studies/pairwise_random.toml``
-(each flown by dnf, none and mvp: 3 runs per encounter) through the real batch
-runner (spawned worker processes, run folders, per-run metrics), once with 1
-worker and once with 2, each into a fresh folder. Reports
+Runs the first ``--encounters`` encounters (default 200) of
+``scenarios/studies/pairwise_random.toml`` flown by the ``--resolvers`` (default
+``dnf``: 200 DNF runs) through the real batch engine (spawned worker processes,
+every run folder, its metrics in the worker, and the batch reports
+``batch_summary.csv``, ``batch_groups.csv``, ``batch_compare.csv``; no figures),
+four times, each into a fresh folder: with ensembles (the default) and with every
+run alone (``ensemble_runs=1``), each with 1 and with 2 workers. Reports
 
-* runs per CPU-minute (CPU time of the worker processes, from getrusage), and the
-  mean worker wall time per run of each resolver (CPU-bound on a quiet machine);
-* wall time with 1 and 2 workers and the speed-up.
+* runs per CPU-minute, CPU time counted over the whole process tree (this process
+  plus every worker process, ``getrusage``; the study is loaded once before, and
+  its loading time is printed apart);
+* wall time with 1 and 2 workers and the speed-up 2 over 1;
+* the CPU ratio alone / ensembles, measured in the same run.
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py [--encounters 20]``. The
-machine's load average is printed too: on a shared machine the numbers move.
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--encounters 200] [--resolvers dnf]
+[--json PATH]``. The machine's load average is printed too: on a shared machine the
+numbers move.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from analysis.reports import folder_metrics
+from analysis.reports import folder_metrics, write_reports
 from atm_dnf.batch import Study, load_study, run_batch
+from atm_dnf.batch.engine import ENSEMBLE_MAX_RUNS
 from atm_dnf.paths import scenarios_dir
 
-
-def children_cpu_s() -> float:
-    """CPU time [s] of the reaped child processes so far."""
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+MODES = {"ensembles": ENSEMBLE_MAX_RUNS, "alone": 1}
+"""Benchmark mode -> most runs per ensemble."""
+JOBS = (1, 2)
 
 
-def subset(study: Study, encounters: int) -> Study:
-    """The runs of the first ``encounters`` encounters of a study."""
+def tree_cpu_s() -> float:
+    """CPU time [s] of this process and of its reaped child processes so far."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def subset(study: Study, encounters: int, resolvers: list[str]) -> Study:
+    """The runs of the first ``encounters`` encounters of a study, flown by ``resolvers``."""
     names = list(dict.fromkeys(r.labels["encounter"] for r in study.runs))[:encounters]
-    keep = tuple(r for r in study.runs if r.labels["encounter"] in set(names))
-    return dataclasses.replace(study, runs=keep)
+    keep = set(names)
+    runs = tuple(
+        r
+        for r in study.runs
+        if r.labels["encounter"] in keep and r.labels["planner.resolver"] in resolvers
+    )
+    return dataclasses.replace(study, runs=runs)
 
 
-def timed_batch(study: Study, jobs: int) -> tuple[float, float, list[dict]]:
-    """(wall time [s], worker CPU time [s], records) of one fresh batch."""
+def timed_batch(study: Study, jobs: int, ensemble_runs: int) -> dict[str, float]:
+    """Wall time [s], process-tree CPU time [s] and failures of one fresh batch + reports."""
     with tempfile.TemporaryDirectory() as tmp:
-        cpu0 = children_cpu_s()
-        start = time.perf_counter()
-        records = run_batch(study, Path(tmp), jobs=jobs, post=folder_metrics)
-        wall = time.perf_counter() - start
-        cpu = children_cpu_s() - cpu0
-    return wall, cpu, records
+        cpu0, start = tree_cpu_s(), time.perf_counter()
+        records = run_batch(
+            study, Path(tmp), jobs=jobs, post=folder_metrics, ensemble_runs=ensemble_runs
+        )
+        write_reports(Path(tmp), figures=False)
+        wall, cpu = time.perf_counter() - start, tree_cpu_s() - cpu0
+    failed = sum(r["status"] != "ok" for r in records)
+    return {"wall_s": wall, "cpu_s": cpu, "failed": float(failed)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--encounters", type=int, default=20, help="encounters (x3 resolvers)")
-    args = parser.parse_args()
-    study = subset(
-        load_study(scenarios_dir() / "studies" / "pairwise_random.toml"), args.encounters
+    parser.add_argument("--encounters", type=int, default=200, help="encounters of the study")
+    parser.add_argument(
+        "--resolvers", default="dnf", help="comma-separated resolvers (dnf, none, mvp)"
     )
+    parser.add_argument("--json", type=Path, metavar="PATH", help="also write the figures here")
+    args = parser.parse_args()
+    resolvers = [r.strip() for r in args.resolvers.split(",") if r.strip()]
+    started = time.process_time()
+    study = subset(
+        load_study(scenarios_dir() / "studies" / "pairwise_random.toml"),
+        args.encounters,
+        resolvers,
+    )
+    load_s = time.process_time() - started
     n = len(study.runs)
-    print(f"pairwise_random: {args.encounters} encounters x 3 resolvers = {n} runs")
-    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-    results = {}
-    for jobs in (1, 2):
-        wall, cpu, records = timed_batch(study, jobs)
-        failed = sum(r["status"] != "ok" for r in records)
-        results[jobs] = wall
-        print(
-            f"jobs={jobs}: wall {wall:.1f} s, worker CPU {cpu:.1f} s, "
-            f"{n / (cpu / 60.0):.0f} runs per CPU-minute, {n / (wall / 60.0):.0f} runs per "
-            f"wall-minute, {failed} failed, load average {os.getloadavg()[0]:.2f}"
-        )
-        if jobs == 1:
-            by: dict[str, list[float]] = {}
-            for r in records:
-                by.setdefault(str(r["labels"]["planner.resolver"]), []).append(r["wall_time_s"])
-            for resolver, times in sorted(by.items()):
-                mean = sum(times) / len(times)
-                print(f"  {resolver:4s}: {mean:.3f} s worker wall time per run (1 worker)")
-    print(f"speed-up 1 -> 2 workers: {results[1] / results[2]:.2f}x")
+    print(
+        f"pairwise_random: {args.encounters} encounters x {','.join(resolvers)} = {n} runs "
+        f"(study loaded in {load_s:.2f} s CPU, not counted below)"
+    )
+    load_before = os.getloadavg()[0]
+    print(f"load average before: {load_before:.2f} on {os.cpu_count()} CPUs")
+    figures: dict[str, Any] = {
+        "runs": n,
+        "encounters": args.encounters,
+        "resolvers": ",".join(resolvers),
+        "study_load_cpu_s": load_s,
+        "load_average_before": load_before,
+        "ensemble_max_runs": ENSEMBLE_MAX_RUNS,
+    }
+    for mode, ensemble_runs in MODES.items():
+        for jobs in JOBS:
+            m = timed_batch(study, jobs, ensemble_runs)
+            rate = n / (m["cpu_s"] / 60.0)
+            figures[f"{mode}_jobs{jobs}_wall_s"] = m["wall_s"]
+            figures[f"{mode}_jobs{jobs}_cpu_s"] = m["cpu_s"]
+            figures[f"{mode}_jobs{jobs}_runs_per_cpu_minute"] = rate
+            figures[f"{mode}_jobs{jobs}_failed"] = m["failed"]
+            print(
+                f"{mode:9s} jobs={jobs}: wall {m['wall_s']:.1f} s, process-tree CPU "
+                f"{m['cpu_s']:.1f} s, {rate:.0f} runs per CPU-minute, "
+                f"{n / (m['wall_s'] / 60.0):.0f} runs per wall-minute, {m['failed']:.0f} failed, "
+                f"load average {os.getloadavg()[0]:.2f}"
+            )
+        speedup = figures[f"{mode}_jobs1_wall_s"] / figures[f"{mode}_jobs2_wall_s"]
+        figures[f"{mode}_speedup_2_over_1"] = speedup
+        print(f"{mode:9s} speed-up 1 -> 2 workers: {speedup:.2f}x")
+    ratio = figures["alone_jobs1_cpu_s"] / figures["ensembles_jobs1_cpu_s"]
+    figures["alone_over_ensembles_cpu_jobs1"] = ratio
+    print(f"CPU alone / ensembles (1 worker): {ratio:.2f}x")
+    figures["load_average_after"] = os.getloadavg()[0]
+    if args.json is not None:
+        args.json.write_text(json.dumps(figures, indent=2), encoding="utf-8")
 
 
 if __name__ == "__main__":

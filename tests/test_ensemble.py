@@ -18,7 +18,9 @@ import re
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy.spatial.distance import pdist
 
 from analysis.reports import folder_metrics
 from atm_dnf.batch import RunSpec, Study, load_study, run_batch, run_id
@@ -28,6 +30,7 @@ from atm_dnf.outputs import MARKER
 from atm_dnf.paths import scenarios_dir
 from atm_dnf.run.ensemble import EnsembleSimulation, ensemble_key
 from atm_dnf.run.folder import package_versions
+from atm_dnf.run.summary import pair_distances
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import Scenario
 
@@ -49,6 +52,8 @@ PER_PROCESS_FIELDS = {
 }
 """The only fields allowed to differ between two batches: the wall time of the run, and
 when and by which process atm-dnf's marker of the (staging) folder was written."""
+PDIST_SEED = 2026
+PDIST_TRIALS = 300  # random fleets of 2-19 aircraft, 1-39 samples, scales 1e-3 to 1e6 m
 MIN_METRICS = 30  # a record holds every metric of analysis.metrics.run_metrics
 
 
@@ -237,3 +242,15 @@ def test_package_versions_are_fresh_dicts_of_one_lookup() -> None:
     first["numpy"] = "changed"
     assert package_versions()["numpy"] != "changed"
     assert package_versions() == package_versions()
+
+
+def test_pair_distances_are_the_bits_of_pdist_per_sample() -> None:
+    rng = np.random.default_rng(PDIST_SEED)
+    for _ in range(PDIST_TRIALS):
+        t_count, n = int(rng.integers(1, 40)), int(rng.integers(2, 20))
+        scale = 10.0 ** rng.uniform(-3.0, 6.0, (t_count, n, 1))
+        position = rng.standard_normal((t_count, n, 3)) * scale
+        pairs, dist = pair_distances(position)
+        assert np.array_equal(pairs, np.stack(np.triu_indices(n, k=1), axis=1))
+        reference = np.stack([pdist(position[k]) for k in range(t_count)])
+        assert np.array_equal(dist, reference)  # every bit: the writer's CSVs stay as they were

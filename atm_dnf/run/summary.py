@@ -37,7 +37,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
-from scipy.spatial.distance import pdist
 
 from atm_dnf.scenario.memory import ALL_PAIRS_MAX_AGENTS
 from atm_dnf.scenario.model import Scenario
@@ -106,13 +105,14 @@ def pair_distances(position_m: FloatArray) -> tuple[np.ndarray, FloatArray]:
         (a, b) with a < b.
     distance_m : ndarray, shape (T, P)
         :func:`scipy.spatial.distance.pdist` of each sample, whose pair order
-        is ``np.triu_indices(N, k=1)``.
+        is ``np.triu_indices(N, k=1)``: its sums, for every sample at once
+        (bit-identical to ``pdist``, tested; one ``pdist`` call per sample cost
+        40 % of writing a pairwise run folder).
     """
-    t_count, n = position_m.shape[:2]
+    n = position_m.shape[1]
     a, b = np.triu_indices(n, k=1)
-    distance = np.empty((t_count, len(a)))
-    for k in range(t_count):
-        distance[k] = pdist(position_m[k])
+    d = position_m[:, a] - position_m[:, b]
+    distance = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
     return np.stack([a, b], axis=1), distance
 
 
