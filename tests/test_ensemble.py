@@ -205,6 +205,15 @@ def test_a_failing_ensemble_flies_its_runs_alone(tmp_path: Path) -> None:
     assert all((tmp_path / "runs" / s.run_id / RECORD).is_file() for s in specs)
     again = run_ensemble(specs, tmp_path)  # published: skipped, not flown again
     assert all(r.get("skipped") for r in again)
+    # one ensemble key, a planner that cannot be built: each run fails alone, with its reason
+    other = dataclasses.replace(
+        broken, simulation=dataclasses.replace(broken.simulation, duration_s=0.4)
+    )
+    both = [_spec(broken, "bogus"), _spec(other, "bogus")]
+    assert ensemble_key(broken) == ensemble_key(other) is not None
+    failed = run_ensemble(both, tmp_path / "both")
+    assert [r["status"] for r in failed] == ["failed", "failed"]
+    assert all("unknown resolver 'bogus'" in r["reason"] for r in failed)
 
 
 def test_only_compatible_scenarios_have_an_ensemble_key() -> None:
@@ -221,6 +230,8 @@ def test_only_compatible_scenarios_have_an_ensemble_key() -> None:
     assert ensemble_key(dataclasses.replace(base, surveillance=mavlink)) is None
     sensing = dataclasses.replace(base.planner, sensing_radius_m=0.3)
     assert ensemble_key(dataclasses.replace(base, planner=sensing)) is None
+    with pytest.raises(ValueError, match="ensemble"):
+        EnsembleSimulation([dataclasses.replace(base, planner=sensing)] * 2)
     faster = dataclasses.replace(sim, physics_hz=200, planner_hz=200)
     assert ensemble_key(dataclasses.replace(base, simulation=faster)) != ensemble_key(base)
     longer = dataclasses.replace(sim, duration_s=9.0)  # durations differ inside an ensemble

@@ -66,8 +66,11 @@ def ensemble_key(scenario: Scenario) -> Hashable | None:
     """What a scenario must share with others to fly in one ensemble; None: it flies alone.
 
     Two scenarios with equal keys pack (module docstring). The key holds the
-    rates, the world radius, the ``[planner]`` table and the neighbour radius; the
-    model, policy and surveillance are fixed by the conditions.
+    rates, the world radius and the ``[planner]`` table; the model, policy and
+    surveillance are fixed by the conditions, and a sensing radius flies alone. It
+    is read from the settings only (no planner is built: the batch's parent process
+    never loads the compiled kernels); :class:`EnsembleSimulation` checks the
+    planner's neighbour radius itself and refuses one it cannot honour.
     """
     sim = scenario.simulation
     if (
@@ -77,11 +80,7 @@ def ensemble_key(scenario: Scenario) -> Hashable | None:
         or scenario.surveillance.intruders
     ):
         return None
-    try:
-        radius = make_planner(scenario).neighbour_radius_m
-    except Exception:  # a planner that cannot be built fails alone, with its own reason
-        return None
-    if radius not in (None, 0.0):
+    if scenario.planner.sensing_radius_m is not None:  # neighbours within a radius
         return None
     return (
         sim.physics_hz,
@@ -89,7 +88,6 @@ def ensemble_key(scenario: Scenario) -> Hashable | None:
         sim.log_hz,
         scenario.world.radius_m,
         scenario.planner,
-        radius,
     )
 
 
@@ -196,6 +194,8 @@ class EnsembleSimulation:
             [round(s.simulation.duration_s * self.physics_hz) for s in scenarios]
         )
         self.planner: Planner = make_planner(self.scenarios[0])
+        if self.planner.neighbour_radius_m not in (None, 0.0):
+            raise ValueError("an ensemble needs a planner that lists every track or none")
         no_traffic = self.planner.neighbour_radius_m == 0.0  # no track matters: empty lists
         self.blocks = _Blocks.of([s.n_agents for s in scenarios], pairs=not no_traffic)
         self.radius_m = np.concatenate([agent_radii(s) for s in scenarios])
