@@ -23,6 +23,7 @@ import dataclasses
 import functools
 import json
 import math
+import os
 import platform
 from importlib import metadata
 from pathlib import Path
@@ -252,6 +253,62 @@ def manifest(result: RunResult) -> dict[str, Any]:
     }
 
 
+_QUOTE_CHARS = frozenset(',"\r\n')
+"""What makes the csv module (pandas' writer) quote a field."""
+
+
+def _plain_cells(column: pd.Series) -> list[str] | None:
+    """The cells ``DataFrame.to_csv`` writes for a column, or None if not a plain column.
+
+    Plain: float64 (``repr``, which is numpy's ``astype(str)`` shortest round-trip text, and
+    '' for NaN), integers (``str``), bool (``True`` / ``False``), or strings that need no
+    quoting (None and NaN as '').
+    """
+    values = column.to_numpy()
+    kind = values.dtype.kind
+    if kind == "f" and values.dtype.itemsize == 8:
+        cells = list(map(repr, values.tolist()))
+        for i in np.flatnonzero(np.isnan(values)).tolist():
+            cells[i] = ""
+        return cells
+    if kind in "iu":
+        return list(map(str, values.tolist()))
+    if kind == "b":
+        return ["True" if v else "False" for v in values.tolist()]
+    if kind != "O":
+        return None
+    cells = []
+    for v in values.tolist():
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            cells.append("")
+        elif isinstance(v, str) and _QUOTE_CHARS.isdisjoint(v):
+            cells.append(v)
+        else:
+            return None
+    return cells
+
+
+def write_csv(frame: pd.DataFrame, path: Path) -> None:
+    """``frame.to_csv(path, index=False)``, byte for byte, about twice as fast on plain columns.
+
+    Frames of two or more plain columns (:func:`_plain_cells`) with plain string labels
+    are joined here; any other frame goes to pandas. Byte-identical to pandas on every
+    file of the shipped scenarios' run folders and on edge values (tested).
+    """
+    labels = list(frame.columns)
+    plain = len(labels) >= 2 and all(
+        isinstance(c, str) and c and _QUOTE_CHARS.isdisjoint(c) for c in labels
+    )
+    columns = [_plain_cells(frame[c]) for c in labels] if plain else []
+    if not plain or any(c is None for c in columns):
+        frame.to_csv(path, index=False)
+        return
+    end = os.linesep
+    lines = [",".join(labels), *map(",".join, zip(*columns, strict=True))]
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        f.write(end.join(lines) + end)
+
+
 def write_run_folder(result: RunResult, out_dir: str | Path) -> Path:
     """Write every file of the run folder (not the plots) and return its path.
 
@@ -272,15 +329,15 @@ def write_run_tables(result: RunResult, out_dir: str | Path) -> RunFolder:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)  # the caller owns it (atm_dnf.outputs)
     states = states_frame(result)
-    states.to_csv(out / "states.csv", index=False)
+    write_csv(states, out / "states.csv")
     summary = summary_frame(result)
-    summary.to_csv(out / "summary.csv", index=False)
+    write_csv(summary, out / "summary.csv")
     pairs = summarise_pairs(result.scenario, result.t_s, result.position_m, result.active)
     pairs = pairs.rename(columns=PAIRS_RENAMED)
-    pairs.to_csv(out / "pairs.csv", index=False)
-    separation_frame(result).to_csv(out / "separation.csv", index=False)
+    write_csv(pairs, out / "pairs.csv")
+    write_csv(separation_frame(result), out / "separation.csv")
     events = events_frame(result)
-    events.to_csv(out / "events.csv", index=False)
+    write_csv(events, out / "events.csv")
     write_monitors(result, out)  # issue 11: monitors.csv
     (out / "scenario.toml").write_text(scenario_to_toml(result.scenario), encoding="utf-8")
     if result.tlog is not None:
