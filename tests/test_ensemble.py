@@ -15,6 +15,8 @@ import concurrent.futures as cf
 import dataclasses
 import json
 import re
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -265,3 +267,29 @@ def test_pair_distances_are_the_bits_of_pdist_per_sample() -> None:
         assert np.array_equal(pairs, np.stack(np.triu_indices(n, k=1), axis=1))
         reference = np.stack([pdist(position[k]) for k in range(t_count)])
         assert np.array_equal(dist, reference)  # every bit: the writer's CSVs stay as they were
+
+
+@pytest.mark.slow
+def test_the_cli_flies_alone_with_no_ensembles_and_gives_the_same_folders(tmp_path: Path) -> None:
+    study = tmp_path / "tiny.toml"
+    headon = (scenarios_dir() / "headon_2agents.toml").as_posix()
+    crossing = (scenarios_dir() / "crossing_90deg.toml").as_posix()
+    study.write_text(
+        'schema_version = 1\nname = "tiny"\n'
+        f'[[scenarios]]\nfile = "{headon}"\n[[scenarios]]\nfile = "{crossing}"\n'
+        '[set]\n"simulation.duration_s" = 1.0\n"simulation.physics_hz" = 100\n'
+        '"simulation.planner_hz" = 100\n'
+        '[grid]\n"planner.resolver" = ["dnf", "mvp"]\n',
+        encoding="utf-8",
+    )
+    outs = {}
+    for name, extra in (("alone", ["--no-ensembles"]), ("ensembles", [])):
+        outs[name] = tmp_path / name
+        argv = [sys.executable, "-m", "atm_dnf", "batch", str(study), "--out", str(outs[name])]
+        done = subprocess.run(
+            [*argv, "--no-plots", "--quiet", *extra], capture_output=True, text=True, check=False
+        )
+        assert done.returncode == 0, done.stderr
+    loaded = load_study(study)
+    assert sorted(len(u) for u in pack(loaded.runs, 1)) == [2, 2]  # one ensemble per resolver
+    _assert_same_folders(loaded, outs["alone"], outs["ensembles"])

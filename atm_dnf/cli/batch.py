@@ -1,4 +1,5 @@
-"""``atm-dnf batch STUDY.toml --out DIR [--jobs N] [--scheduler ADDRESS] [--overwrite]``.
+"""``atm-dnf batch STUDY.toml --out DIR [--jobs N] [--scheduler ADDRESS] [--no-ensembles]
+[--overwrite]``.
 
 Validates the whole study first (exit 2, one line per problem, nothing runs),
 connects to the Dask scheduler at ``--scheduler`` (unreachable within
@@ -42,6 +43,11 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--retry-failed", action="store_true", help="run again the runs recorded as failed"
     )
+    parser.add_argument(
+        "--no-ensembles",
+        action="store_true",
+        help="fly every run alone (default: compatible kinematic runs fly as ensembles)",
+    )
     add_no_plots_flag(parser)
     add_overwrite_flag(parser)
     add_progress_flags(parser)
@@ -57,7 +63,13 @@ def execute(args: argparse.Namespace) -> int:
     """Validate, connect, run, report; returns the exit code."""
     from analysis.reports import folder_metrics, write_reports
     from atm_dnf.batch import load_study, run_batch
-    from atm_dnf.batch.engine import check_scheduler, make_executor, pending_runs, study_hash
+    from atm_dnf.batch.engine import (
+        ENSEMBLE_MAX_RUNS,
+        check_scheduler,
+        make_executor,
+        pending_runs,
+        study_hash,
+    )
     from atm_dnf.outputs import Owner, plan, writing
     from atm_dnf.progress import RunCounter, progress_wanted
 
@@ -94,6 +106,7 @@ def execute(args: argparse.Namespace) -> int:
                 progress=progress,
                 retry_failed=args.retry_failed,
                 executor=executor,
+                ensemble_runs=1 if args.no_ensembles else ENSEMBLE_MAX_RUNS,
             )
         finally:
             progress.close()
