@@ -45,7 +45,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis import statistics
 from analysis.metrics import MINIMA, model_deviation, physical_scale_reason, run_metrics
 from atm_dnf.run.reader import (
     RunFolder,
@@ -199,10 +198,14 @@ def group_keys(df: pd.DataFrame) -> list[str]:
 
 def confidence_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
     """Two-sided Student-t interval of the mean (:func:`analysis.statistics.t_interval`)."""
+    from analysis import statistics  # scipy.stats: imported by the reports, not the workers
+
     return statistics.t_interval(values, level)
 
 
 def _group_rows(df: pd.DataFrame, keys: list[str], metrics: list[str]) -> list[dict[str, Any]]:
+    from analysis import statistics
+
     rows = []
     for setting, g in df.groupby(keys, sort=True, dropna=False):
         setting = setting if isinstance(setting, tuple) else (setting,)
@@ -254,6 +257,8 @@ def compare(df: pd.DataFrame) -> pd.DataFrame:
     ]  # fmt: skip
     if df.empty or RESOLVER not in df:
         return pd.DataFrame(columns=columns)
+    from analysis import statistics
+
     ok = df[df["status"] == "ok"].copy()
     others = [k for k in group_keys(df) if k not in ("source", RESOLVER)]
     pair_keys = ["source", "kind", "index", "encounter", "seed", *others]
