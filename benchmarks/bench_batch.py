@@ -10,12 +10,14 @@ run alone (``ensemble_runs=1``), each with 1 and with 2 workers. Reports
 
 * runs per CPU-minute, CPU time counted over the whole process tree (this process
   plus every worker process, ``getrusage``; the study is loaded once before, and
-  its loading time is printed apart);
+  its loading time is printed apart, as are the parent's one-off imports);
+* of ``--repeat`` batches per setting (default 3), the least wall and the least CPU
+  time (load from other jobs only ever adds);
 * wall time with 1 and 2 workers and the speed-up 2 over 1;
 * the CPU ratio alone / ensembles, measured in the same run.
 
 Run: ``.venv/bin/python benchmarks/bench_batch.py [--encounters 200] [--resolvers dnf]
-[--json PATH]``. The machine's load average is printed too: on a shared machine the
+[--repeat 3] [--json PATH]``. The machine's load average is printed too: on a shared machine the
 numbers move.
 """
 
@@ -51,6 +53,13 @@ def tree_cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
+def warm_up_imports() -> None:
+    """Import what the parent of every batch imports once (the engine's packing, the reports'
+    statistics), so that the first setting measured does not pay it alone."""
+    import analysis.statistics  # noqa: F401
+    import atm_dnf.run.ensemble  # noqa: F401
+
+
 def subset(study: Study, encounters: int, resolvers: list[str]) -> Study:
     """The runs of the first ``encounters`` encounters of a study, flown by ``resolvers``."""
     names = list(dict.fromkeys(r.labels["encounter"] for r in study.runs))[:encounters]
@@ -76,11 +85,25 @@ def timed_batch(study: Study, jobs: int, ensemble_runs: int) -> dict[str, float]
     return {"wall_s": wall, "cpu_s": cpu, "failed": float(failed)}
 
 
+def best_of(study: Study, jobs: int, ensemble_runs: int, repeat: int) -> dict[str, float]:
+    """The least wall and the least CPU time of ``repeat`` fresh batches (load on a shared
+    machine only ever adds to either)."""
+    runs = [timed_batch(study, jobs, ensemble_runs) for _ in range(repeat)]
+    return {
+        "wall_s": min(m["wall_s"] for m in runs),
+        "cpu_s": min(m["cpu_s"] for m in runs),
+        "failed": max(m["failed"] for m in runs),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--encounters", type=int, default=200, help="encounters of the study")
     parser.add_argument(
         "--resolvers", default="dnf", help="comma-separated resolvers (dnf, none, mvp)"
+    )
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="batches per setting; the least times count"
     )
     parser.add_argument("--json", type=Path, metavar="PATH", help="also write the figures here")
     args = parser.parse_args()
@@ -92,6 +115,7 @@ def main() -> None:
         resolvers,
     )
     load_s = time.process_time() - started
+    warm_up_imports()
     n = len(study.runs)
     print(
         f"pairwise_random: {args.encounters} encounters x {','.join(resolvers)} = {n} runs "
@@ -106,10 +130,11 @@ def main() -> None:
         "study_load_cpu_s": load_s,
         "load_average_before": load_before,
         "ensemble_max_runs": ENSEMBLE_MAX_RUNS,
+        "repeat": max(1, args.repeat),
     }
     for mode, ensemble_runs in MODES.items():
         for jobs in JOBS:
-            m = timed_batch(study, jobs, ensemble_runs)
+            m = best_of(study, jobs, ensemble_runs, max(1, args.repeat))
             rate = n / (m["cpu_s"] / 60.0)
             figures[f"{mode}_jobs{jobs}_wall_s"] = m["wall_s"]
             figures[f"{mode}_jobs{jobs}_cpu_s"] = m["cpu_s"]
