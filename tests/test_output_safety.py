@@ -22,6 +22,7 @@ from atm_dnf import __version__
 from atm_dnf.batch.engine import clean_stale
 from atm_dnf.cli.main import main
 from atm_dnf.outputs import MARKER, Owner, read_marker, write_marker
+from atm_dnf.run import folder as folder_module
 
 REPO = Path(__file__).resolve().parents[1]
 POLL_S = 0.02  # [s] polling period of a wait for a condition
@@ -280,14 +281,14 @@ def test_disk_full_while_writing_publishes_nothing(
     out = tmp_path / "run"
     assert main(["run", str(short), "--out", str(out), "--no-plots"]) == 0
     before = snapshot(out)
-    real = pd.DataFrame.to_csv
+    real = folder_module.write_csv  # the run folder's one CSV writer
 
-    def full_disk(self: pd.DataFrame, path: object = None, *args: object, **kw: object) -> object:
+    def full_disk(frame: pd.DataFrame, path: Path) -> None:
         if str(path).endswith("summary.csv"):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
-        return real(self, path, *args, **kw)  # type: ignore[arg-type]
+        real(frame, path)
 
-    monkeypatch.setattr(pd.DataFrame, "to_csv", full_disk)
+    monkeypatch.setattr(folder_module, "write_csv", full_disk)
     assert main(["run", str(short), "--out", str(out), "--no-plots"]) == 4
     err = capsys.readouterr().err
     assert err.count("\n") == 1

@@ -223,7 +223,11 @@ class EnsembleSimulation:
         )
 
     def _observation(self, state: FleetState) -> Observation:
-        """Ideal tracks of the own encounter's active agents (``from_truth`` per encounter)."""
+        """Ideal tracks of the own encounter's active agents (``from_truth`` per encounter).
+
+        ``nbr_track`` holds indices into the stacked fleet (no planner reads it); every
+        other array holds, row by row, what the lone run's observation holds.
+        """
         active = state.active
         rows, cols = self.blocks.pair_rows, self.blocks.pair_cols
         keep = active[rows] & active[cols]
