@@ -107,7 +107,7 @@ def pair_distances(position_m: FloatArray) -> tuple[np.ndarray, FloatArray]:
         :func:`scipy.spatial.distance.pdist` of each sample, whose pair order
         is ``np.triu_indices(N, k=1)``: its sums, for every sample at once
         (bit-identical to ``pdist``, tested; one ``pdist`` call per sample cost
-        40 % of writing a pairwise run folder).
+        about a third of writing a pairwise run folder).
     """
     n = position_m.shape[1]
     a, b = np.triu_indices(n, k=1)
