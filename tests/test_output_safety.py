@@ -28,7 +28,8 @@ REPO = Path(__file__).resolve().parents[1]
 POLL_S = 0.02  # [s] polling period of a wait for a condition
 START_TIMEOUT_S = 120.0  # [s] generous: the machine is shared
 CTRL_C_RUN_S = 20.0  # [s] simulated per run of the interrupted batch (about 1 s of wall time)
-CTRL_C_RUNS = 24  # 3 resolvers x 8 seeds
+CTRL_C_SEEDS = 32  # the batch is still flying ensembles after its first publication
+CTRL_C_RUNS = 3 * CTRL_C_SEEDS  # 3 resolvers x 32 seeds
 SCHEDULER_LIMIT_S = 30.0  # [s] the refusal must come well before this (stated timeout 10 s)
 
 SHORT = """
@@ -323,7 +324,7 @@ def test_an_unwritable_folder_is_one_line(tmp_path: Path, short: Path, capsys) -
 def test_ctrl_c_of_a_batch_is_one_line_exit_130_and_resumes(tmp_path: Path) -> None:
     (tmp_path / "short.toml").write_text(SHORT.format(duration=CTRL_C_RUN_S))
     study = _study(tmp_path, "slow", '["dnf", "none", "mvp"]')
-    study.write_text(study.read_text() + '"simulation.seed" = [0, 1, 2, 3, 4, 5, 6, 7]\n')
+    study.write_text(study.read_text() + f'"simulation.seed" = {list(range(CTRL_C_SEEDS))}\n')
     out = tmp_path / "batch"
     proc = subprocess.Popen(
         [sys.executable, "-m", "atm_dnf", "batch", str(study), "--out", str(out), "--jobs", "2"],
