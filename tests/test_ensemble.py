@@ -54,6 +54,13 @@ PER_PROCESS_FIELDS = {
 }
 """The only fields allowed to differ between two batches: the wall time of the run, and
 when and by which process atm-dnf's marker of the (staging) folder was written."""
+AIRLINERS = scenarios_dir() / "studies" / "pairwise_airliners.toml"
+GA = scenarios_dir() / "studies" / "pairwise_ga.toml"
+AIRLINER_ENCOUNTERS = 6  # x 3 resolvers, 737 pairs
+MIXED_AIRFRAME_ENCOUNTERS = (6, 7)  # DNF, the second 737 made an A320: envelopes differ per agent
+GA_ENCOUNTERS = 4  # x 3 resolvers, c172p pairs
+CONTINUE_ENCOUNTERS = (4, 5)  # DNF, after_capture = "continue", stopped at this duration:
+CONTINUE_DURATION_S = 200.0  # every aircraft captured before it, and flying on held
 PDIST_SEED = 2026
 PDIST_TRIALS = 300  # random fleets of 2-19 aircraft, 1-39 samples, scales 1e-3 to 1e6 m
 MIN_METRICS = 30  # a record holds every metric of analysis.metrics.run_metrics
@@ -83,6 +90,50 @@ def mixed_study() -> Study:
     return Study("mixed", "", PAIRWISE, pairwise.grid_keys, tuple(runs))
 
 
+def _first_encounters(path: Path, count: int) -> list[RunSpec]:
+    """Every run of the first ``count`` encounters of a study."""
+    runs = load_study(path).runs
+    keep = set(list(dict.fromkeys(r.labels["encounter"] for r in runs))[:count])
+    return [r for r in runs if r.labels["encounter"] in keep]
+
+
+def _variant(spec: RunSpec, name: str, **changes: object) -> RunSpec:
+    """The run's scenario renamed and changed (``aircraft_1``: the second agent's profile)."""
+    sc = spec.scenario
+    agents = list(sc.agents)
+    if "aircraft_1" in changes:
+        agents[1] = dataclasses.replace(agents[1], aircraft=changes.pop("aircraft_1"))
+    sim = dataclasses.replace(sc.simulation, **changes)  # type: ignore[arg-type]
+    sc = dataclasses.replace(sc, name=f"{sc.name}_{name}", agents=tuple(agents), simulation=sim)
+    return RunSpec(run_id(sc), sc, dict(spec.labels) | {"encounter": sc.name})
+
+
+@pytest.fixture(scope="module")
+def flyable_study() -> Study:
+    """Flyable encounters: 737 and c172p pairs x 3 resolvers, 737 / A320 pairs packed with
+    the 737 pairs, and c172p pairs that fly on after capture (another ensemble key)."""
+    airliners = load_study(AIRLINERS).runs
+    ga = load_study(GA).runs
+    dnf_airliners = [r for r in airliners if r.labels["planner.resolver"] == "dnf"]
+    dnf_ga = [r for r in ga if r.labels["planner.resolver"] == "dnf"]
+    runs = _first_encounters(AIRLINERS, AIRLINER_ENCOUNTERS)
+    runs += [
+        _variant(dnf_airliners[i], "a320", aircraft_1="A320") for i in MIXED_AIRFRAME_ENCOUNTERS
+    ]
+    runs += _first_encounters(GA, GA_ENCOUNTERS)
+    runs += [
+        _variant(
+            dnf_ga[i],
+            "continue",
+            after_capture="continue",
+            duration_s=CONTINUE_DURATION_S,
+            stop_when_all_arrived=False,
+        )
+        for i in CONTINUE_ENCOUNTERS
+    ]
+    return Study("flyable", "", GA, ("planner.resolver",), tuple(runs))
+
+
 @pytest.fixture(scope="module")
 def pool() -> Iterator[cf.Executor]:
     with make_executor(1, None) as executor:
@@ -101,6 +152,21 @@ def batches(
             mixed_study, out[name], post=folder_metrics, executor=pool, ensemble_runs=size
         )
         assert [r["status"] for r in records] == ["ok"] * len(mixed_study.runs)
+    return out
+
+
+@pytest.fixture(scope="module")
+def flyable_batches(
+    flyable_study: Study, pool: cf.Executor, tmp_path_factory: pytest.TempPathFactory
+) -> dict[str, Path]:
+    """The flyable study flown alone and in ensembles (one spawned worker)."""
+    out = {}
+    for name, size in (("alone", 1), ("ensemble", ENSEMBLE_MAX_RUNS)):
+        out[name] = tmp_path_factory.mktemp(f"flyable_{name}")
+        records = run_batch(
+            flyable_study, out[name], post=folder_metrics, executor=pool, ensemble_runs=size
+        )
+        assert [r["status"] for r in records] == ["ok"] * len(flyable_study.runs)
     return out
 
 
@@ -189,6 +255,32 @@ def test_dask_ensembles_give_the_same_folders(
     _assert_same_folders(mixed_study, batches["ensemble"], tmp_path)
 
 
+def test_the_flyable_study_packs_by_rates_and_capture(flyable_study: Study) -> None:
+    units = pack(flyable_study.runs, jobs=1)
+    assert sum(len(u) for u in units) == len(flyable_study.runs) == 34
+    assert all(len(u) > 1 for u in units)  # every flyable run here flies in an ensemble
+    keys = {ensemble_key(s.scenario) for s in flyable_study.runs}
+    assert None not in keys
+    # 737 (and 737 / A320) x 3 resolvers, c172p x 3 resolvers, c172p flying on
+    assert len(keys) == 3 + 3 + 1
+    for unit in units:
+        assert len({ensemble_key(s.scenario) for s in unit}) == 1
+
+
+@pytest.mark.slow
+def test_flyable_ensemble_folders_are_byte_identical_to_flying_alone(
+    flyable_study: Study, flyable_batches: dict[str, Path]
+) -> None:
+    _assert_same_folders(flyable_study, flyable_batches["alone"], flyable_batches["ensemble"])
+    captured_at = []
+    for spec in flyable_study.runs:
+        events = (flyable_batches["ensemble"] / "runs" / spec.run_id / "events.csv").read_text()
+        captured_at.append(sorted(re.findall(r"^([0-9.]+),[^,]*,captured,", events, re.M)))
+    # the aircraft of one encounter are captured at different ticks, and encounters stop apart
+    assert sum(len(c) == 2 and c[0] != c[1] for c in captured_at) >= len(captured_at) // 2
+    assert sum(len(c) < 2 for c in captured_at) >= 1  # someone never captured: flies to the end
+
+
 def test_a_failing_ensemble_flies_its_runs_alone(tmp_path: Path) -> None:
     good = _shipped("headon_2agents", 0.5)
     broken = dataclasses.replace(
@@ -227,7 +319,12 @@ def test_only_compatible_scenarios_have_an_ensemble_key() -> None:
         is None
     )
     flyable = dataclasses.replace(sim, speed_policy="flyable")
-    assert ensemble_key(dataclasses.replace(base, simulation=flyable)) is None
+    flyable_key = ensemble_key(dataclasses.replace(base, simulation=flyable))
+    assert flyable_key is not None and flyable_key != ensemble_key(base)
+    cont = dataclasses.replace(flyable, after_capture="continue")  # the capture rule's scalar
+    assert ensemble_key(dataclasses.replace(base, simulation=cont)) not in (flyable_key, None)
+    paper_cont = dataclasses.replace(sim, after_capture="continue")  # no capture: no matter
+    assert ensemble_key(dataclasses.replace(base, simulation=paper_cont)) == ensemble_key(base)
     mavlink = dataclasses.replace(base.surveillance, kind="mavlink")
     assert ensemble_key(dataclasses.replace(base, surveillance=mavlink)) is None
     sensing = dataclasses.replace(base.planner, sensing_radius_m=0.3)

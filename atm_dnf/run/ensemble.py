@@ -17,12 +17,22 @@ events and :class:`~atm_dnf.run.simulation.RunResult` are its own, taken at its
 stop. Its agents fly on (unlogged, unseen) until the ensemble's last encounter
 stops.
 
-What packs (:func:`ensemble_key`): kinematic model, ``paper`` speed policy, ideal
-surveillance, the same physics / planner / log rates, world radius and
-``[planner]`` table (the kernels take these as scalars), and a planner that
-lists every neighbour (no sensing radius, so no k-d tree search whose pairs
-would span encounters) or none (a neighbour radius of 0: "none" ignores
-traffic, so its lists are left empty). Anything else (6-DOF, MAVLink, ``flyable``) flies alone.
+What packs (:func:`ensemble_key`): kinematic model, ``paper`` or ``flyable`` speed
+policy, ideal surveillance, the same physics / planner / log rates, world radius,
+``[planner]`` table and (flyable) ``after_capture`` (the kernels and the capture
+rule take these as scalars), and a planner that lists every neighbour (no sensing
+radius, so no k-d tree search whose pairs would span encounters) or none (a
+neighbour radius of 0: "none" ignores traffic, so its lists are left empty).
+Anything else (6-DOF, MAVLink) flies alone.
+
+Under the ``flyable`` policy everything else is per agent: the envelope (each
+agent's profile; the kinematic model clips row by row, so encounters of
+different aircraft pack), the speed bounds of the observations and monitors, the
+capture radius, the capture times and events. Capture runs as in the lone loop:
+captured agents fly the hold-goal commands (their feed-forward zeroed, in the
+encounters that took the capture branch alone), and under ``"leave"`` they turn
+inactive, so their encounter's pair lists, V and ``stop_when_all_arrived`` follow
+exactly what flying it alone does.
 
 A flight-model failure in any encounter stops the ensemble with
 :class:`EnsembleFailure`; the caller then flies its encounters one by one (the
@@ -42,7 +52,8 @@ import numpy as np
 from atm_dnf.dynamics.base import FlightModelFailure
 from atm_dnf.dynamics.kinematic import KinematicModel
 from atm_dnf.planners.observation import Observation, Planner, PlanOutput
-from atm_dnf.run.factory import agent_radii, make_planner, make_surveillance
+from atm_dnf.run.capture import CaptureRule, hold_goal_commands
+from atm_dnf.run.factory import agent_radii, make_envelope, make_planner, make_surveillance
 from atm_dnf.run.simulation import (
     PlannerTrace,
     RunEvent,
@@ -55,7 +66,14 @@ from atm_dnf.run.simulation import (
     surveillance_record,
 )
 from atm_dnf.scenario.model import Scenario
-from atm_dnf.state import BoolArray, Commands, FleetState, FloatArray, forward_unit_vector
+from atm_dnf.state import (
+    BoolArray,
+    Commands,
+    Envelope,
+    FleetState,
+    FloatArray,
+    forward_unit_vector,
+)
 
 
 class EnsembleFailure(RuntimeError):
@@ -66,8 +84,9 @@ def ensemble_key(scenario: Scenario) -> Hashable | None:
     """What a scenario must share with others to fly in one ensemble; None: it flies alone.
 
     Two scenarios with equal keys pack (module docstring). The key holds the
-    rates, the world radius and the ``[planner]`` table; the model, policy and
-    surveillance are fixed by the conditions, and a sensing radius flies alone. It
+    speed policy, (flyable) what a captured aircraft does, the rates, the world radius
+    and the ``[planner]`` table; the model and surveillance are fixed by the
+    conditions, and a sensing radius flies alone. It
     is read from the settings only (no planner is built: the batch's parent process
     never loads the compiled kernels); :class:`EnsembleSimulation` checks the
     planner's neighbour radius itself and refuses one it cannot honour.
@@ -75,7 +94,7 @@ def ensemble_key(scenario: Scenario) -> Hashable | None:
     sim = scenario.simulation
     if (
         sim.model != "kinematic"
-        or sim.speed_policy != "paper"
+        or sim.speed_policy not in ("paper", "flyable")
         or scenario.surveillance.kind != "ideal"
         or scenario.surveillance.intruders
     ):
@@ -83,6 +102,8 @@ def ensemble_key(scenario: Scenario) -> Hashable | None:
     if scenario.planner.sensing_radius_m is not None:  # neighbours within a radius
         return None
     return (
+        sim.speed_policy,
+        sim.after_capture if sim.speed_policy == "flyable" else None,
         sim.physics_hz,
         sim.planner_hz,
         sim.log_hz,
@@ -165,6 +186,7 @@ class _Stopped:
     trace: PlannerTrace
     guard_count: np.ndarray
     events: list[RunEvent]
+    captured_at: FloatArray
 
 
 class EnsembleSimulation:
@@ -212,9 +234,18 @@ class EnsembleSimulation:
             self.goal_attitude_rad[:, 0], self.goal_attitude_rad[:, 1]
         ).reshape(-1, 3)
         self.ids = [a.id for s in scenarios for a in s.agents]
+        envelopes = [make_envelope(s) for s in self.scenarios]
+        self._envelopes = envelopes
+        self.envelope = _stacked_envelope(envelopes)
+        self.capture = _stacked_capture(
+            [CaptureRule.from_scenario(s, env) for s, env in zip(scenarios, envelopes, strict=True)]
+        )
 
     def _initial_state(self) -> FleetState:
-        parts = [initial_fleet_state(s, None) for s in self.scenarios]
+        parts = [
+            initial_fleet_state(s, env)
+            for s, env in zip(self.scenarios, self._envelopes, strict=True)
+        ]
         return FleetState(
             position_m=np.concatenate([p.position_m for p in parts]),
             orientation_rad=np.concatenate([p.orientation_rad for p in parts]),
@@ -239,6 +270,7 @@ class EnsembleSimulation:
             state.orientation_rad[:, 1], state.orientation_rad[:, 2]
         )
         nan = np.full(n, np.nan)
+        env = self.envelope
         return Observation(
             position_m=state.position_m,
             orientation_rad=state.orientation_rad,
@@ -251,8 +283,8 @@ class EnsembleSimulation:
             nbr_position_m=state.position_m[cols],
             nbr_velocity_mps=velocity[cols],
             nbr_radius_m=self.radius_m[cols],
-            min_speed_mps=nan,
-            max_speed_mps=nan,
+            min_speed_mps=nan if env is None else env.min_speed_mps,
+            max_speed_mps=nan if env is None else env.max_speed_mps,
         )
 
     def run(self) -> list[RunResult]:
@@ -269,15 +301,20 @@ class EnsembleSimulation:
         buf = _LogBuffers(horizon // self.log_every + 1, n)
         lyapunov_log = np.full((horizon // self.log_every + 1, e_count), np.nan)
         n_plan = horizon // self.planner_every + 1
+        env = self.envelope
         monitor = _MonitorAccumulator(
-            n_plan, self.goal_m, self.goal_dir, self.planner_every / self.physics_hz, None
+            n_plan,
+            self.goal_m,
+            self.goal_dir,
+            self.planner_every / self.physics_hz,
+            None if env is None else (env.min_speed_mps, env.max_speed_mps),
         )
         tick_v = np.full((n_plan, e_count), np.nan)
         tick_guard = np.zeros((n_plan, e_count), dtype=bool)
         tick_cross = np.zeros((n_plan, e_count), dtype=bool)
         events: list[list[RunEvent]] = [[] for _ in range(e_count)]
         stopped: dict[int, _Stopped] = {}
-        model = KinematicModel(n, None)
+        model = KinematicModel(n, self.envelope)
         try:
             self._loop(
                 model, buf, lyapunov_log, monitor, (tick_v, tick_guard, tick_cross), events, stopped
@@ -318,7 +355,7 @@ class EnsembleSimulation:
                     lyapunov=lyapunov_log[:c, e].copy(),
                     **per_agent,
                     guard_activations=done.guard_count,
-                    captured_at_s=np.full(int(self.blocks.size[e]), np.nan),
+                    captured_at_s=done.captured_at,
                     events=sorted(done.events, key=lambda ev: ev.t_s),
                     status="ok",
                     reason="",
@@ -326,7 +363,9 @@ class EnsembleSimulation:
                     link_stats=link_stats,
                     tlog=tlog,
                     surveillance_details=details,
-                    capture_radius_m=None,
+                    capture_radius_m=None
+                    if self.capture is None
+                    else self.capture.radius_m[sl].copy(),
                     model_diagnostics={},
                     planner_trace=dataclasses.asdict(trace),
                 )
@@ -357,6 +396,7 @@ class EnsembleSimulation:
         guard_since_log = np.zeros(n, dtype=bool)
         phi, v_terms = np.full(n, np.nan), np.full(n, np.nan)
         omega_ff = np.zeros((n, 3))
+        captured_at = np.full(n, np.nan)
         commands = Commands.zeros(n)
         state = model.reset(self._initial_state())
         for tick in range(int(self.n_ticks.max()) + 1):
@@ -367,12 +407,16 @@ class EnsembleSimulation:
                 guard_count += guard
                 guard_since_log |= guard
                 phi, v_terms = out.phi, out.lyapunov_terms
-                omega_ff = _held_feedforward(out, out.omega_radps)
+                u, omega = out.u_mps, out.omega_radps
+                took = None
+                if self.capture is not None:
+                    state, u, omega, took = self._apply_capture(
+                        t, state, out, model, captured_at, events
+                    )
+                omega_ff = _feedforward(out, omega, took, blocks.encounter_of)
                 k = monitor.k
                 before = monitor.crossings.copy()
-                for start, i, duration, gticks in monitor.planner_tick(
-                    t, state, out.u_mps, guard, v_terms
-                ):
+                for start, i, duration, gticks in monitor.planner_tick(t, state, u, guard, v_terms):
                     events[blocks.encounter_of[i]].append(
                         _guard_event(start, ids[i], duration, gticks)
                     )
@@ -380,7 +424,7 @@ class EnsembleSimulation:
                     tick_v[k] = blocks.sums(v_terms, state.active)
                     tick_guard[k] = blocks.any(guard)
                     tick_cross[k] = blocks.any(monitor.crossings != before)
-                commands = _commands(out)
+                commands = Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
             if tick % log_every == 0:
                 row = tick // log_every
                 buf.store(
@@ -406,7 +450,9 @@ class EnsembleSimulation:
                     )
                 ending |= left
             for e in np.flatnonzero(ending):
-                stopped[int(e)] = self._stop(int(e), buf.count, monitor, guard_count, events[e])
+                stopped[int(e)] = self._stop(
+                    int(e), buf.count, monitor, guard_count, events[e], captured_at
+                )
             live &= ~ending
             if not live.any():
                 break
@@ -422,6 +468,7 @@ class EnsembleSimulation:
         monitor: _MonitorAccumulator,
         guard_count: np.ndarray,
         events: list[RunEvent],
+        captured_at: FloatArray,
     ) -> _Stopped:
         """Encounter ``e``'s accumulators now, as its lone run ends them."""
         s = int(self.blocks.start[e])
@@ -446,9 +493,101 @@ class EnsembleSimulation:
             chatter_episodes=whole.chatter_episodes[sl].copy(),
             planner_period_s=whole.planner_period_s,
         )
-        return _Stopped(count, trace, guard_count[sl].copy(), events)
+        return _Stopped(count, trace, guard_count[sl].copy(), events, captured_at[sl].copy())
+
+    def _apply_capture(
+        self,
+        t: float,
+        state: FleetState,
+        out: PlanOutput,
+        model: KinematicModel,
+        captured_at: FloatArray,
+        events: list[list[RunEvent]],
+    ) -> tuple[FleetState, FloatArray, FloatArray, BoolArray | None]:
+        """Flyable policy at planner tick ``t`` [s]: the lone run's capture, per encounter.
+
+        Parameters
+        ----------
+        captured_at : ndarray, shape (N,)
+            Capture times [s], NaN until captured; updated in place.
+        events : list of E lists of RunEvent
+            Each encounter's events; its ``captured`` events are appended.
+
+        Returns
+        -------
+        state : FleetState
+            With the agents captured under ``"leave"`` inactive.
+        u_mps : ndarray, shape (N,); omega_radps : ndarray, shape (N, 3)
+            The held commands: the hold-goal law on the captured rows.
+        took : ndarray of bool, shape (E,), or None
+            The encounters whose lone run took the capture branch (some agent
+            captured now or before); None: none did.
+        """
+        capture = self.capture
+        assert capture is not None
+        u, omega = out.u_mps, out.omega_radps
+        inside = capture.captured(state, self.goal_m, self.goal_attitude_rad)
+        if np.isnan(captured_at).all() and not inside.any():  # nobody, now or before
+            return state, u, omega, None
+        newly = inside & np.isnan(captured_at)
+        for i in np.flatnonzero(newly):
+            captured_at[i] = t
+            events[self.blocks.encounter_of[i]].append(
+                RunEvent(
+                    t, self.ids[i], "captured", f"within {capture.radius_m[i]:.1f} m of its goal"
+                )
+            )
+        done = ~np.isnan(captured_at)
+        hold_u, hold_omega = hold_goal_commands(
+            state, self.goal_attitude_rad, self.envelope, capture
+        )
+        u = np.where(done, hold_u, u)
+        omega = np.where(done[:, None], hold_omega, omega)
+        if capture.after_capture == "leave" and newly.any():
+            # the agents captured before left then: only the new ones change
+            active = state.active & ~done
+            state = FleetState(state.position_m, state.orientation_rad, state.speed_mps, active)
+            model.set_active(active)
+        return state, u, omega, self.blocks.any(done)
 
 
-def _commands(out: PlanOutput) -> Commands:
-    """The held commands of a planner tick (the paper policy has no capture)."""
-    return Commands(np.asarray(out.u_mps, dtype=float), np.asarray(out.omega_radps, dtype=float))
+def _feedforward(
+    out: PlanOutput, omega_held: FloatArray, took: BoolArray | None, encounter_of: np.ndarray
+) -> FloatArray:
+    """Feed-forward part of the held omega (N, 3) [rad/s], row by row as each lone run's.
+
+    An encounter that took the capture branch (``took``) zeroes the rows whose omega
+    the capture rule replaced (:func:`~atm_dnf.run.simulation._held_feedforward`);
+    the others keep the planner's feed-forward.
+    """
+    if took is None:
+        return _held_feedforward(out, out.omega_radps)
+    if out.omega_feedforward_radps is None:
+        return np.zeros_like(omega_held)
+    replaced = np.any(omega_held != out.omega_radps, axis=1) & took[encounter_of]
+    return np.where(replaced[:, None], 0.0, out.omega_feedforward_radps)
+
+
+def _stacked_envelope(envelopes: Sequence[Envelope | None]) -> Envelope | None:
+    """The encounters' envelopes, row after row (N agents); None under the paper policy."""
+    if any(env is None for env in envelopes):
+        return None
+    fields = [f.name for f in dataclasses.fields(Envelope)]
+    return Envelope(
+        **{name: np.concatenate([getattr(env, name) for env in envelopes]) for name in fields}
+    )
+
+
+def _stacked_capture(rules: Sequence[CaptureRule | None]) -> CaptureRule | None:
+    """The encounters' capture rules as one: per-agent radii, the shared scalars.
+
+    The heading tolerance and gains come from the ``[planner]`` table and
+    ``after_capture`` from the simulation, all in the ensemble key.
+    """
+    if any(rule is None for rule in rules):
+        return None
+    first = rules[0]
+    assert first is not None
+    return dataclasses.replace(
+        first, radius_m=np.concatenate([r.radius_m for r in rules if r is not None])
+    )
