@@ -109,7 +109,7 @@ AUTOPILOT_BACKENDS = tuple(BACKENDS)
 
 #: Number of FdmSample fields: the first columns of a read-back row.
 _N_FIELDS = len(FdmSample._fields)
-_BODY_RATE_COLUMNS = [FdmSample._fields.index(f) for f in ("p_radps", "q_radps", "r_radps")]
+_BODY_RATE_COLUMNS = tuple(FdmSample._fields.index(f) for f in ("p_radps", "q_radps", "r_radps"))
 """Columns of p, q, r in the read-back table (FdmSample's field order)."""
 
 
