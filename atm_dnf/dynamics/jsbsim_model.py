@@ -492,7 +492,7 @@ class JSBSimModel(FlightModel):
     def _body_rates(self) -> FloatArray:
         """Body rates (p, q, r) [rad/s] of the last read-back, shape (N, 3) (JSBSim's
         ``velocities/p-rad_sec`` ...: what ATTITUDE's rate fields carry)."""
-        return self._values[:, _BODY_RATE_COLUMNS].copy()
+        return self._values[:, _BODY_RATE_COLUMNS]  # fancy indexing: a new array
 
     def last_samples(self) -> list[FdmSample]:
         """Every aircraft's FdmSample of the last read-back (the end of the last step or

@@ -546,7 +546,7 @@ class EnsembleSimulation:
         if capture.after_capture == "leave" and newly.any():
             # the agents captured before left then: only the new ones change
             active = state.active & ~done
-            state = FleetState(state.position_m, state.orientation_rad, state.speed_mps, active)
+            state = dataclasses.replace(state, active=active)
             model.set_active(active)
         return state, u, omega, self.blocks.any(done)
 

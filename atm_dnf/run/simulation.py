@@ -601,7 +601,7 @@ class Simulation:
         omega = np.where(done[:, None], hold_omega, omega)
         if self.capture.after_capture == "leave" and any_new:
             active = state.active & ~done
-            state = FleetState(state.position_m, state.orientation_rad, state.speed_mps, active)
+            state = dataclasses.replace(state, active=active)
             self.flight_model.set_active(active)
         return state, u, omega
 
