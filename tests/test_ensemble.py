@@ -2,9 +2,9 @@
 
 A mixed study (pairwise encounters of three resolvers and different durations, and
 shipped 2-, 3- and 4-agent scenarios set to the same rates with other durations) is
-run by the real batch engine on a spawned process pool three times: every run alone
-(``ensemble_runs=1``), in ensembles, and in ensembles again; then in ensembles on a
-real Dask scheduler with two worker processes. Every file of every run folder must
+run by the real batch engine three times: every run alone (``ensemble_runs=1``) and in
+ensembles on a forked process pool (the engine's choice on Linux), and in ensembles again
+on a spawned one; then in ensembles on a real Dask scheduler with two worker processes. Every file of every run folder must
 be byte-identical between the four, apart from the fields of
 :data:`PER_PROCESS_FIELDS`.
 """
@@ -14,9 +14,11 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import json
+import multiprocessing
 import re
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -26,7 +28,13 @@ from scipy.spatial.distance import pdist
 
 from analysis.reports import folder_metrics
 from atm_dnf.batch import RunSpec, Study, load_study, run_batch, run_id
-from atm_dnf.batch.engine import ENSEMBLE_MAX_RUNS, UNITS_PER_JOB, make_executor, pack
+from atm_dnf.batch.engine import (
+    ENSEMBLE_MAX_RUNS,
+    UNITS_PER_JOB,
+    local_start_method,
+    make_executor,
+    pack,
+)
 from atm_dnf.batch.job import RECORD, _jsonable, read_record, run_ensemble
 from atm_dnf.outputs import MARKER
 from atm_dnf.paths import scenarios_dir
@@ -136,20 +144,39 @@ def flyable_study() -> Study:
 
 @pytest.fixture(scope="module")
 def pool() -> Iterator[cf.Executor]:
-    with make_executor(1, None) as executor:
+    """One forked worker (the engine's local pool on Linux; spawned elsewhere)."""
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    context = multiprocessing.get_context(method)
+    with cf.ProcessPoolExecutor(1, mp_context=context) as executor:
+        yield executor
+
+
+@pytest.fixture(scope="module")
+def spawned_pool() -> Iterator[cf.Executor]:
+    """One spawned worker: a fresh interpreter that imports everything itself."""
+    with cf.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as executor:
         yield executor
 
 
 @pytest.fixture(scope="module")
 def batches(
-    mixed_study: Study, pool: cf.Executor, tmp_path_factory: pytest.TempPathFactory
+    mixed_study: Study,
+    pool: cf.Executor,
+    spawned_pool: cf.Executor,
+    tmp_path_factory: pytest.TempPathFactory,
 ) -> dict[str, Path]:
-    """The mixed study flown alone, in ensembles, and in ensembles again (one spawned worker)."""
+    """The mixed study flown alone and in ensembles (one forked worker), and in ensembles
+    again (one spawned worker)."""
     out = {}
-    for name, size in (("alone", 1), ("ensemble", ENSEMBLE_MAX_RUNS), ("again", ENSEMBLE_MAX_RUNS)):
+    settings = (
+        ("alone", 1, pool),
+        ("ensemble", ENSEMBLE_MAX_RUNS, pool),
+        ("again", ENSEMBLE_MAX_RUNS, spawned_pool),
+    )
+    for name, size, executor in settings:
         out[name] = tmp_path_factory.mktemp(name)
         records = run_batch(
-            mixed_study, out[name], post=folder_metrics, executor=pool, ensemble_runs=size
+            mixed_study, out[name], post=folder_metrics, executor=executor, ensemble_runs=size
         )
         assert [r["status"] for r in records] == ["ok"] * len(mixed_study.runs)
     return out
@@ -159,7 +186,7 @@ def batches(
 def flyable_batches(
     flyable_study: Study, pool: cf.Executor, tmp_path_factory: pytest.TempPathFactory
 ) -> dict[str, Path]:
-    """The flyable study flown alone and in ensembles (one spawned worker)."""
+    """The flyable study flown alone and in ensembles (one forked worker)."""
     out = {}
     for name, size in (("alone", 1), ("ensemble", ENSEMBLE_MAX_RUNS)):
         out[name] = tmp_path_factory.mktemp(f"flyable_{name}")
@@ -199,6 +226,28 @@ def _assert_same_folders(study: Study, a: Path, b: Path) -> None:
             assert left[name] == right[name], f"{spec.scenario.name}: {name} differs"
 
 
+def test_workers_fork_only_from_a_single_threaded_linux_parent() -> None:
+    alone = threading.active_count() == 1
+    expected = "fork" if sys.platform.startswith("linux") and alone else "spawn"
+    assert local_start_method() == expected
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        assert local_start_method() == "spawn"  # a second thread could hold a lock at the fork
+    finally:
+        stop.set()
+        other.join()
+
+
+def test_a_forked_pool_starts_its_workers_before_it_is_returned() -> None:
+    forks = local_start_method() == "fork"
+    with make_executor(2, None) as executor:
+        assert isinstance(executor, cf.ProcessPoolExecutor)
+        started = len(getattr(executor, "_processes", None) or {})
+        assert started == 2 if forks else started <= 2
+
+
 def test_the_mixed_study_packs_into_ensembles(mixed_study: Study) -> None:
     units = pack(mixed_study.runs, jobs=1)
     sizes = sorted(len(u) for u in units)
@@ -218,7 +267,7 @@ def test_ensemble_folders_are_byte_identical_to_flying_alone(
 
 
 @pytest.mark.slow
-def test_repeated_ensembles_are_byte_identical(
+def test_repeated_ensembles_on_a_spawned_worker_are_byte_identical(
     mixed_study: Study, batches: dict[str, Path]
 ) -> None:
     _assert_same_folders(mixed_study, batches["ensemble"], batches["again"])

@@ -1,8 +1,11 @@
 """Run a study's runs on a local process pool or a Dask distributed cluster.
 
 Both go through one code path: a ``concurrent.futures.Executor`` (a
-``ProcessPoolExecutor`` with the ``spawn`` start method, or the executor of a
-``distributed.Client``), ``submit`` per unit of work, ``as_completed`` to collect.
+``ProcessPoolExecutor``, or the executor of a ``distributed.Client``), ``submit``
+per unit of work, ``as_completed`` to collect. Local workers are forked where
+that is safe (:func:`local_start_method`: Linux, a single-threaded parent), so
+they start with the parent's imports and exit without an interpreter teardown;
+elsewhere they are spawned.
 A unit is an ensemble (:func:`pack`): the runs still to do whose scenarios share
 an :func:`~atm_dnf.run.ensemble.ensemble_key`, in chunks of at most
 :data:`ENSEMBLE_MAX_RUNS` and at least ``2 x jobs`` chunks in all, flown as one
@@ -34,6 +37,8 @@ import os
 import shutil
 import signal
 import socket
+import sys
+import threading
 from collections.abc import Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
@@ -206,9 +211,35 @@ def write_plan(study: Study, out: Path) -> None:
     os.replace(tmp, out / PLAN)
 
 
+def local_start_method() -> str:
+    """How local workers start: ``"fork"`` on Linux from a single-threaded parent, else
+    ``"spawn"``.
+
+    A forked worker starts with the modules the parent has already imported (the
+    engine, the ensemble loop, numpy, pandas, numba: about 0.5 s of imports a spawned
+    worker pays again) and leaves with ``os._exit``, without the 0.15-0.25 s of
+    interpreter teardown a spawned worker spends. Forking is only safe while no other
+    thread can hold a lock at the fork (a tqdm bar's monitor thread, a Dask client,
+    a notebook's threads), so any second thread means spawn; so do macOS (where
+    system frameworks are not fork-safe) and Windows. Runs are bit-identical either way.
+    """
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
+
+
+def _worker_pid() -> int:
+    """A no-op unit: makes a fresh pool start its workers."""
+    return os.getpid()
+
+
 @contextmanager
 def make_executor(jobs: int, scheduler: str | None) -> Iterator[cf.Executor]:
-    """A local spawn-based process pool, or a Dask cluster's executor.
+    """A local process pool (:func:`local_start_method`), or a Dask cluster's executor.
+
+    A forked pool's workers are started before it is returned (it starts all of them
+    at its first task), so that threads the caller starts afterwards (a progress
+    bar's) come after the fork.
 
     Raises
     ------
@@ -216,11 +247,15 @@ def make_executor(jobs: int, scheduler: str | None) -> Iterator[cf.Executor]:
         The scheduler cannot be reached within :data:`SCHEDULER_TIMEOUT_S`.
     """
     if scheduler is None:
-        context = multiprocessing.get_context("spawn")
+        method = local_start_method()
         with cf.ProcessPoolExecutor(
-            max_workers=jobs, mp_context=context, initializer=_ignore_sigint
+            max_workers=jobs,
+            mp_context=multiprocessing.get_context(method),
+            initializer=_ignore_sigint,
         ) as pool:
             try:
+                if method == "fork":
+                    pool.submit(_worker_pid).result()
                 yield pool
             except BaseException:
                 _stop_workers(pool)  # before shutdown, which forgets the processes

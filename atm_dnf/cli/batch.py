@@ -93,11 +93,12 @@ def execute(args: argparse.Namespace) -> int:
             f"study {study.name}: {n_todo} of {len(study.runs)} runs to do{already} on {where}",
         )
     args.interrupt_note = f"{args.out} keeps the finished runs; the same command resumes it"
-    progress = RunCounter(len(study.runs), progress_wanted(args))
     with (
         make_executor(max(1, args.jobs), args.scheduler) as executor,  # unreachable: exit 2
         writing(args.out, owner, overwrite=args.overwrite, resumable=True) as work,
     ):
+        # after the workers started: the bar's monitor thread would make the pool spawn
+        progress = RunCounter(len(study.runs), progress_wanted(args))
         try:
             records = run_batch(
                 study,
