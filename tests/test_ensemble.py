@@ -4,9 +4,9 @@ A mixed study (pairwise encounters of three resolvers and different durations, a
 shipped 2-, 3- and 4-agent scenarios set to the same rates with other durations) is
 run by the real batch engine three times: every run alone (``ensemble_runs=1``) and in
 ensembles on a forked process pool (the engine's choice on Linux), and in ensembles again
-on a spawned one; then in ensembles on a real Dask scheduler with two worker processes. Every file of every run folder must
-be byte-identical between the four, apart from the fields of
-:data:`PER_PROCESS_FIELDS`.
+on a spawned one; then in ensembles on a real Dask scheduler with two worker processes.
+Every file of every run folder must be byte-identical between the four, apart from the
+fields of :data:`PER_PROCESS_FIELDS`.
 """
 
 from __future__ import annotations

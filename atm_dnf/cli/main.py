@@ -36,6 +36,7 @@ COMMAND_MODULES = (
     "atm_dnf.cli.export",
     "atm_dnf.cli.search",
     "atm_dnf.cli.plot",
+    "atm_dnf.cli.report",
 )
 
 
