@@ -13,9 +13,9 @@
    whose area grows with N, flyable policy, 3 km sensing radius, 10 Hz physics
    and planner, 2 s): CPU time per simulation step and peak memory (each N in
    its own process, ``resource.getrusage``), at N = 1,000 and 10,000, and the
-   growth exponent of the per-step cost. At N = 1,000 also the run folder
-   write (``write_run_folder``), to show what a whole run costs after the
-   simulation.
+   growth exponent of the per-step cost; then the run folder write
+   (``write_run_folder``), to show what a whole run costs after the simulation,
+   with the peak memory of the simulation alone and of the whole run.
 
 Run: ``.venv/bin/python benchmarks/bench_planner.py [--quick] [--json PATH]``.
 """
@@ -177,6 +177,7 @@ def scaling_child(n: int, write_folder: bool) -> dict[str, float]:
         "plan_ms": cpu_per_call(lambda: planner.plan(obs), 0.2, 3) * 1e3,
         "status": result.status,
     }
+    out["peak_rss_simulation_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if write_folder:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.process_time()
@@ -212,7 +213,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.scaling_child:
         n = args.scaling_child
-        print(json.dumps(scaling_child(n, write_folder=n <= 1000)))
+        print(json.dumps(scaling_child(n, write_folder=True)))
         return
 
     figures: dict[str, object] = {}
@@ -248,7 +249,8 @@ def main() -> None:
         print(
             f"N = {n}: {row['step_ms']:.1f} ms per step (plan {row['plan_ms']:.1f} ms, "
             f"{row['neighbours_per_agent']:.1f} neighbours each), "
-            f"peak {row['peak_rss_mib']:.0f} MiB{extra}"
+            f"peak {row['peak_rss_simulation_mib']:.0f} MiB simulating, "
+            f"{row['peak_rss_mib']:.0f} MiB with the folder{extra}"
         )
     print(f"per-step cost growth 1,000 -> 10,000: N^{scale['step_cost_exponent']:.2f}")
     if args.json:

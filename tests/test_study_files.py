@@ -18,8 +18,11 @@ from atm_dnf.run.folder import (
     SEPARATION_ALL_PAIRS_MAX_AGENTS,
     SEPARATION_COLUMNS,
     SEPARATION_NEAR_CLEARANCES,
+    separation_frame,
 )
 from atm_dnf.run.reader import read_run_folder
+from atm_dnf.run.simulation import RunResult, Simulation
+from atm_dnf.run.summary import pair_distances
 from atm_dnf.scenario.loader import load_scenario
 from atm_dnf.scenario.model import Scenario
 
@@ -97,6 +100,49 @@ def test_a_large_fleet_keeps_only_the_pairs_that_came_near(tmp_path: Path) -> No
     minimum = sep.groupby(["agent_a", "agent_b"])["distance_m"].min()
     for row in near.itertuples():
         assert minimum[(row.agent_a, row.agent_b)] == row.min_separation_m
+
+
+def _all_pairs_separation(result: RunResult) -> pd.DataFrame:
+    """separation.csv as every pair's distances filtered by each pair's minimum (the
+    all-pairs rule the folder writer follows without the all-pairs tables)."""
+    pairs, dist = pair_distances(result.position_m)
+    radius = np.array([a.radius_m for a in result.scenario.agents])
+    clearance = radius[pairs[:, 0]] + radius[pairs[:, 1]]
+    both = result.active[:, pairs[:, 0]] & result.active[:, pairs[:, 1]]
+    nearest = np.where(both, dist, np.inf).min(axis=0)
+    k, p = np.nonzero(both & (nearest <= SEPARATION_NEAR_CLEARANCES * clearance)[None, :])
+    ids = np.array(result.agent_ids, dtype=object)
+    return pd.DataFrame(
+        {
+            "t_s": result.t_s[k],
+            "agent_a": ids[pairs[p, 0]],
+            "agent_b": ids[pairs[p, 1]],
+            "distance_m": dist[k, p],
+            "distance_over_clearance": dist[k, p] / clearance[p],
+        }
+    )
+
+
+@pytest.mark.parametrize("spread", [1.0, 1e4])
+def test_separation_at_scale_equals_the_all_pairs_rule_bit_for_bit(spread: float) -> None:
+    """80 aircraft: the near pairs from a k-d tree per sample give the all-pairs rows exactly
+    (spread 1e4: the aircraft moved 10,000 x apart, so that no pair comes near)."""
+    (encounter,) = generate("sphere", 1, 5, {"n_aircraft": 80})
+    sc = encounter.scenario
+    sim = dataclasses.replace(
+        sc.simulation, duration_s=0.3, physics_hz=50, planner_hz=50, log_hz=20
+    )
+    result = Simulation(dataclasses.replace(sc, simulation=sim)).run()
+    result = dataclasses.replace(result, position_m=result.position_m * spread)
+    expected = _all_pairs_separation(result)
+    got = separation_frame(result)
+    assert (len(got) > 0) == (spread == 1.0)
+    kept = len(set(zip(got["agent_a"], got["agent_b"], strict=True)))
+    assert kept < 80 * 79 // 2  # the rule dropped pairs
+    pd.testing.assert_frame_equal(
+        got.reset_index(drop=True), expected.reset_index(drop=True), check_exact=True,
+        check_dtype=False,
+    )  # fmt: skip
 
 
 def _headon_file(tmp_path: Path, duration_s: float = 1.0) -> Path:

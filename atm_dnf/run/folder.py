@@ -39,6 +39,7 @@ from atm_dnf.run.reader import RunFolder
 from atm_dnf.run.simulation import RunResult
 from atm_dnf.run.summary import (
     arrival_tolerances,
+    near_pair_samples,
     pair_distances,
     separation_events,
     summarise_agents,
@@ -85,6 +86,26 @@ def geodetic_columns(result: RunResult) -> dict[str, np.ndarray]:
     return {"lat_deg": lat, "lon_deg": lon, "alt_m": alt}
 
 
+def _near_pair_distances(result: RunResult, radius_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs that came within :data:`SEPARATION_NEAR_CLEARANCES` clearances while both
+    were active, in :func:`pair_distances`' order, and their distances at every sample.
+
+    The same pairs and bits as :func:`pair_distances` filtered by each pair's minimum, without
+    its (T, N (N - 1) / 2) tables (25 GB at 10,000 aircraft and 21 samples).
+
+    Returns
+    -------
+    pairs : ndarray of int, shape (P, 2); distance_m : ndarray, shape (T, P)
+    """
+    near = near_pair_samples(result.position_m, result.active, radius_m, SEPARATION_NEAR_CLEARANCES)
+    n = result.position_m.shape[1]
+    key = np.unique(near.a.astype(np.int64) * n + near.b)  # (a, b) in lexicographic order
+    pairs = np.stack([key // n, key % n], axis=1).astype(np.intp)
+    d = result.position_m[:, pairs[:, 0]] - result.position_m[:, pairs[:, 1]]
+    distance = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
+    return pairs, distance
+
+
 def separation_frame(result: RunResult) -> pd.DataFrame:
     """``separation.csv``: the centre distance of each pair at each log sample where both are
     active, long format, time-major; its minimum per pair is ``pairs.csv``'s
@@ -97,15 +118,14 @@ def separation_frame(result: RunResult) -> pd.DataFrame:
     n = sc.n_agents
     if n < 2 or len(result.t_s) == 0:
         return pd.DataFrame(columns=SEPARATION_COLUMNS)
-    pairs, dist = pair_distances(result.position_m)  # (P, 2), (T, P)
     radius = np.array([a.radius_m for a in sc.agents], dtype=float)
+    if n <= SEPARATION_ALL_PAIRS_MAX_AGENTS:
+        pairs, dist = pair_distances(result.position_m)  # (P, 2), (T, P)
+    else:  # the pairs that came near (k-d tree per sample), then their distance at every sample
+        pairs, dist = _near_pair_distances(result, radius)
     clearance = radius[pairs[:, 0]] + radius[pairs[:, 1]]
     both = result.active[:, pairs[:, 0]] & result.active[:, pairs[:, 1]]
-    keep = np.ones(len(pairs), dtype=bool)
-    if n > SEPARATION_ALL_PAIRS_MAX_AGENTS:
-        nearest = np.where(both, dist, np.inf).min(axis=0)
-        keep = nearest <= SEPARATION_NEAR_CLEARANCES * clearance
-    k, p = np.nonzero(both & keep[None, :])
+    k, p = np.nonzero(both)
     ids = np.array(result.agent_ids, dtype=object)
     return pd.DataFrame(
         {
