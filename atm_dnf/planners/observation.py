@@ -213,17 +213,14 @@ class ObservationBuilder:
             gap = tracks.position_m - own.position_m[:, None, :]
             listed &= np.einsum("ijc,ijc->ij", gap, gap) <= self.neighbour_radius_m**2
         rows, cols = np.nonzero(listed)  # row-major: by agent, then by column
-        orientation = tracks.orientation_rad[rows, cols]
-        velocity = tracks.speed_mps[rows, cols][:, None] * forward_unit_vector(
-            orientation[:, 1], orientation[:, 2]
-        )
+        cell = rows * listed.shape[1] + cols  # flat (row, column) index: one take per array
         return self._observation(
             own,
             _indptr(rows, n),
             cols.astype(np.int64),
-            np.ascontiguousarray(tracks.position_m[rows, cols]),
-            velocity,
-            np.asarray(tracks.radius_m, dtype=float)[rows, cols],
+            tracks.position_m.reshape(-1, 3).take(cell, axis=0),
+            tracks.track_velocity_mps().reshape(-1, 3).take(cell, axis=0),
+            np.asarray(tracks.radius_m, dtype=float).reshape(-1).take(cell),
         )
 
     def from_truth(self, own: FleetState, truth: FleetState, radius_m: FloatArray) -> Observation:

@@ -120,3 +120,33 @@ def planner_tick_counts(
         if ending[i]:
             flags |= EPISODE_ENDED
     return flags
+
+
+@njit(cache=True)
+def stale_track_counts(
+    age_s: FloatArray, valid: BoolArray, active: BoolArray, age_limit_s: float, stale: np.ndarray
+) -> None:
+    """Count the active aircraft with a stale or missing fleet neighbour track, in place.
+
+    Parameters
+    ----------
+    age_s : ndarray, shape (N, N + G)
+        Track ages [s] (only the N fleet columns are read).
+    valid : ndarray of bool, shape (N, N + G)
+        Usable tracks.
+    active : ndarray of bool, shape (N,)
+        Active aircraft (receivers and neighbours).
+    age_limit_s : float
+        A track older than this is stale [s] (one planner period plus slack).
+    stale : ndarray of int64, shape (N,)
+        Incremented for every active i with some active j != i whose track at
+        i is invalid or older than ``age_limit_s``.
+    """
+    n = active.shape[0]
+    for i in range(n):
+        if not active[i]:
+            continue
+        for j in range(n):
+            if j != i and active[j] and (not valid[i, j] or age_s[i, j] > age_limit_s):
+                stale[i] += 1
+                break

@@ -49,6 +49,7 @@ from atm_dnf.run.monitor_kernel import (
     GUARD_ANY,
     INT_ROWS,
     planner_tick_counts,
+    stale_track_counts,
 )
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import (
@@ -335,10 +336,7 @@ class _MonitorAccumulator:
 
     def note_tracks(self, age_s: FloatArray, valid: BoolArray, active: BoolArray) -> None:
         """Neighbour tracks of the fleet older than one planner period, or missing."""
-        n = active.shape[0]
-        old = ~valid[:, :n] | (age_s[:, :n] > self.period + 1e-9)
-        np.fill_diagonal(old, False)
-        self.stale_ticks += active & np.any(old & active[None, :], axis=1)
+        stale_track_counts(age_s, valid, active, self.period + 1e-9, self.stale_ticks)
 
     def physics_step(self, active: BoolArray, saturated: BoolArray) -> None:
         """One physics step flown: count it, and whether a limit was active."""

@@ -58,8 +58,9 @@ from atm_dnf.surveillance.fleet_broadcast import (
     interpret_fleet,
     unpack_plain,
 )
-from atm_dnf.surveillance.report_store import ReportStore
+from atm_dnf.surveillance.report_store import AGE_EPS_S, ReportStore
 from atm_dnf.surveillance.signing import REPLAY, Rejection, ReplayGuard, SecureMAVLink
+from atm_dnf.surveillance.track_kernel import track_arrays
 from atm_dnf.surveillance.tracks import TrackTable
 
 EventSink = Callable[[float, int, str, str], None]  # (t_s, receiver, kind, detail)
@@ -117,6 +118,9 @@ class TrackRows:
     position_m, orientation_rad : ndarray, shape (R, S, 3)
     speed_mps, age_s : ndarray, shape (R, S)
     valid : ndarray of bool, shape (R, S)
+    velocity_mps : ndarray, shape (R, S, 3), or None
+        ``speed * J(elevation, azimuth)`` of every track [m/s] (the store's cached
+        values), None to have it computed when needed.
     """
 
     position_m: FloatArray
@@ -124,6 +128,7 @@ class TrackRows:
     speed_mps: FloatArray
     age_s: FloatArray
     valid: BoolArray
+    velocity_mps: FloatArray | None = None
 
     def table(self, radius_m: FloatArray, columns: Any = slice(None)) -> TrackTable:
         """These rows as the planner's TrackTable, keeping the sender slots ``columns``.
@@ -143,6 +148,7 @@ class TrackRows:
             radius_m,
             self.age_s[:, c],
             self.valid[:, c],
+            None if self.velocity_mps is None else self.velocity_mps[:, c],
         )
 
 
@@ -363,19 +369,39 @@ class Receiver:
         listening : ndarray of bool, shape (R,)
             Receivers still flying (only they report expiries).
         """
-        pos, orient, speed, age, valid = self.store.build(
-            t_s, dead_reckoning=dead_reckoning, max_age_s=max_age_s
+        store = self.store
+        shape = (store.n_receivers, store.n_slots)
+        age, counted_age = np.empty(shape), np.empty(shape)
+        valid = np.empty(shape, dtype=bool)
+        pos = np.empty((*shape, 3))
+        # Ages, validity and positions at t (what changes between deliveries), and the
+        # valid-track counts, in one compiled pass; the same values as store.build.
+        expired_any = track_arrays(
+            t_s,
+            store.t_position_s,
+            store.has_position,
+            store.usable(),
+            store.position_m,
+            store.velocity_mps,
+            max_age_s + AGE_EPS_S,
+            dead_reckoning,
+            self._prev_valid,
+            age,
+            valid,
+            pos,
+            counted_age,
+            self.track_age_samples,
         )
-        self.track_age_sum_s += np.where(valid, age, 0.0).sum(axis=1)
-        self.track_age_samples += valid.sum(axis=1)
-        if (self._prev_valid > valid).any():  # some track valid before is not now
+        self.track_age_sum_s += counted_age.sum(axis=1)
+        orient, speed, velocity = store.derived()  # cached per stored report
+        if expired_any:  # some track valid before is not now
             expired = self._prev_valid & ~valid & listening[:, None]
             for i, j in zip(*np.nonzero(expired & self.store.has_position), strict=True):
                 self.on_event(
                     t_s, int(i), "track_expired", f"track of {self.slot_name(int(i), int(j))}"
                 )
         self._prev_valid = valid
-        return TrackRows(pos, orient, speed, age, valid)
+        return TrackRows(pos, orient.copy(), speed.copy(), age, valid, velocity.copy())
 
 
 def apply_replay_rule(

@@ -78,7 +78,7 @@ class ReportStore:
         self._own = np.zeros((r, s), dtype=bool)
         self._own[np.arange(r), self.own_slots] = True
         self.version = 0  # bumped by every stored report (caches the derived angles)
-        self._derived: tuple[int, FloatArray, FloatArray] | None = None
+        self._derived: tuple[int, FloatArray, FloatArray, FloatArray] | None = None
         self._usable_cache: tuple[int, BoolArray] | None = None
 
     def slot(self, receiver: int, system_id: int, *, allocate: bool = True) -> int | None:
@@ -273,25 +273,36 @@ class ReportStore:
         # t_position_s is -inf where nothing was received: the age is inf there
         age = np.maximum(t_s - self.t_position_s, 0.0)
         valid = age <= max_age_s + AGE_EPS_S
-        valid &= self._usable()
+        valid &= self.usable()
         if dead_reckoning:
             pos = self.position_m + self.velocity_mps * np.where(has, age, 0.0)[..., None]
         else:
             pos = self.position_m.copy()
-        orientation, speed = self._orientation_and_speed()
+        orientation, speed, _ = self.derived()
         return pos, orientation.copy(), speed.copy(), age, valid
 
-    def _usable(self) -> BoolArray:
+    def usable(self) -> BoolArray:
         """Slots with a position report that are not the receiver's own, (R, S), cached
-        per version."""
+        per version (do not modify)."""
         if self._usable_cache is None or self._usable_cache[0] != self.version:
             self._usable_cache = (self.version, self.has_position & ~self._own)
         return self._usable_cache[1]
 
-    def _orientation_and_speed(self) -> tuple[FloatArray, FloatArray]:
-        """(bank, elevation, azimuth) (R, S, 3) and signed speed (R, S), cached per version."""
+    def derived(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """What the tracks say of direction and speed, cached per version (do not modify).
+
+        Returns
+        -------
+        orientation_rad : ndarray, shape (R, S, 3)
+            (bank, elevation, azimuth) [rad].
+        speed_mps : ndarray, shape (R, S)
+            Signed speed [m/s].
+        velocity_mps : ndarray, shape (R, S, 3)
+            ``speed * J(elevation, azimuth)`` [m/s], NED: the velocity a planner
+            reads off the track (computed once per stored report, not per tick).
+        """
         if self._derived is not None and self._derived[0] == self.version:
-            return self._derived[1], self._derived[2]
+            return self._derived[1], self._derived[2], self._derived[3]
         v = self.velocity_mps
         speed = np.linalg.norm(v, axis=-1)
         att = self.attitude_rad
@@ -306,5 +317,8 @@ class ReportStore:
         bank = np.where(self.has_attitude, att[..., 0], 0.0)
         orientation = np.stack([bank, elevation, azimuth], axis=-1)
         signed_speed = np.where(backwards, -speed, speed)
-        self._derived = (self.version, orientation, signed_speed)
-        return orientation, signed_speed
+        velocity = signed_speed[..., None] * forward_unit_vector(
+            orientation[..., 1], orientation[..., 2]
+        )
+        self._derived = (self.version, orientation, signed_speed, velocity)
+        return orientation, signed_speed, velocity

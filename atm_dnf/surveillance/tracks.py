@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from atm_dnf.state import BoolArray, FleetState, FloatArray, check_shape
+from atm_dnf.state import BoolArray, FleetState, FloatArray, check_shape, forward_unit_vector
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,10 @@ class TrackTable:
         Age of the newest information on j at i [s].
     valid : ndarray of bool, shape (N, N)
         Whether i has a usable track of j.
+    velocity_mps : ndarray, shape (N, N, 3), or None
+        ``speed * J(elevation, azimuth)`` of every track [m/s], if its maker
+        has it at hand (MAVLink surveillance computes it once per stored
+        report); None: :meth:`track_velocity_mps` computes it.
     """
 
     position_m: FloatArray
@@ -83,6 +87,7 @@ class TrackTable:
     radius_m: FloatArray
     age_s: FloatArray
     valid: BoolArray
+    velocity_mps: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = self.valid.shape[0]
@@ -94,6 +99,8 @@ class TrackTable:
         check_shape("radius_m", self.radius_m, (n, m))
         check_shape("age_s", self.age_s, (n, m))
         check_shape("valid", self.valid, (n, m))
+        if self.velocity_mps is not None:
+            check_shape("velocity_mps", self.velocity_mps, (n, m, 3))
 
     @property
     def n_agents(self) -> int:
@@ -105,6 +112,14 @@ class TrackTable:
         """Number of track columns: N, plus the slots for unregistered transmitters
         (e.g. a ghost intruder) that MAVLink surveillance may add after them."""
         return int(self.valid.shape[1])
+
+    def track_velocity_mps(self) -> FloatArray:
+        """Velocity of every track, ``speed * J(elevation, azimuth)``, shape (N, N + G, 3)
+        [m/s] NED (``velocity_mps`` if given; the same values element by element)."""
+        if self.velocity_mps is not None:
+            return self.velocity_mps
+        o = self.orientation_rad
+        return self.speed_mps[..., None] * forward_unit_vector(o[..., 1], o[..., 2])
 
     def track(self, receiver: int, sender: int) -> Track:
         """The :class:`Track` of column ``sender`` at row ``receiver``."""

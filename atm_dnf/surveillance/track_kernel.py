@@ -1,0 +1,100 @@
+"""The per-planner-tick part of the track rows, as one compiled pass.
+
+Where it sits: :meth:`atm_dnf.surveillance.receiver.Receiver.track_rows` calls
+:func:`track_arrays` at every planner tick. Between two deliveries the stored
+reports do not change, but the tracks built from them still do: their ages
+grow with t, a track expires when its age passes ``max_age_s``, and a
+dead-reckoned position moves with t. This kernel computes exactly those
+t-dependent arrays (the derived angles and speeds are cached by the
+:class:`~atm_dnf.surveillance.report_store.ReportStore` per stored report) with
+the same operations, element by element, as
+:meth:`~atm_dnf.surveillance.report_store.ReportStore.build` and the age
+statistics in numpy, so the results are the same bit for bit (tested against
+that build at every planner tick of lossy, latent and jittered runs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from atm_dnf.state import BoolArray, FloatArray
+
+
+@njit(cache=True)
+def track_arrays(
+    t_s: float,
+    t_position_s: FloatArray,
+    has_position: BoolArray,
+    usable: BoolArray,
+    position_m: FloatArray,
+    velocity_mps: FloatArray,
+    age_limit_s: float,
+    dead_reckoning: bool,
+    prev_valid: BoolArray,
+    age_out: FloatArray,
+    valid_out: BoolArray,
+    position_out: FloatArray,
+    counted_age_out: FloatArray,
+    samples: np.ndarray,
+) -> bool:
+    """Ages, validity and (dead-reckoned) positions of R x S tracks at ``t_s`` [s].
+
+    Parameters
+    ----------
+    t_s : float
+        Time of the planner tick [s].
+    t_position_s : ndarray, shape (R, S)
+        Time of the newest position report [s] (``-inf`` where none).
+    has_position, usable : ndarray of bool, shape (R, S)
+        A position report exists; it exists and the slot is not the receiver's own.
+    position_m, velocity_mps : ndarray, shape (R, S, 3)
+        Reported position [m] and velocity [m/s], NED.
+    age_limit_s : float
+        Largest valid age [s] (``max_age_s`` plus the store's float slack).
+    dead_reckoning : bool
+        Position + velocity * age where a report exists, else the reported position.
+    prev_valid : ndarray of bool, shape (R, S)
+        Validity at the previous planner tick.
+    age_out : ndarray, shape (R, S)
+        Set to: ``max(t - t_position, 0)`` [s] (``inf`` where nothing was received).
+    valid_out : ndarray of bool, shape (R, S)
+        Set to: ``age <= age_limit_s`` and usable.
+    position_out : ndarray, shape (R, S, 3)
+        Set to: the track positions [m].
+    counted_age_out : ndarray, shape (R, S)
+        Set to: the age where valid, else 0 [s] (the caller sums its rows).
+    samples : ndarray of int64, shape (R,)
+        Incremented by the number of valid tracks of each receiver.
+
+    Returns
+    -------
+    bool
+        Some track valid at the previous tick is not valid now.
+    """
+    expired = False
+    n_rx, n_slots = t_position_s.shape
+    for r in range(n_rx):
+        count = 0
+        for s in range(n_slots):
+            d = t_s - t_position_s[r, s]
+            age = d if d >= 0.0 else 0.0
+            ok = age <= age_limit_s and usable[r, s]
+            age_out[r, s] = age
+            valid_out[r, s] = ok
+            if ok:
+                counted_age_out[r, s] = age
+                count += 1
+            else:
+                counted_age_out[r, s] = 0.0
+            if prev_valid[r, s] and not ok:
+                expired = True
+            if dead_reckoning:
+                a = age if has_position[r, s] else 0.0
+                for c in range(3):
+                    position_out[r, s, c] = position_m[r, s, c] + velocity_mps[r, s, c] * a
+            else:
+                for c in range(3):
+                    position_out[r, s, c] = position_m[r, s, c]
+        samples[r] += count
+    return expired
