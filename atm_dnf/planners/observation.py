@@ -195,6 +195,8 @@ class ObservationBuilder:
         self.neighbour_radius_m = neighbour_radius_m
         self._all_pairs_key: tuple[bytes, bytes] | None = None  # masks of the cached pairs
         self._all_pairs_cache: tuple[IntArray, IntArray] = (np.zeros(1, np.int64),) * 2
+        self._listed_key: tuple[bytes, tuple[int, ...], bytes] | None = None  # from_tracks' masks
+        self._listed_cache: tuple[IntArray, IntArray, IntArray] = (np.zeros(1, np.int64),) * 3
 
     def from_tracks(self, own: FleetState, tracks: TrackTable) -> Observation:
         """Observations of ``own``'s N aircraft from their rows of ``tracks``.
@@ -206,6 +208,26 @@ class ObservationBuilder:
         tracks : TrackTable
             Received tracks, shape (N, N + G).
         """
+        if self.neighbour_radius_m is None:
+            # The listed tracks depend on the two masks only: kept until one changes.
+            key = (tracks.valid.tobytes(), tracks.valid.shape, own.active.tobytes())
+            if key != self._listed_key:
+                self._listed_cache = self._listed(own, tracks)
+                self._listed_key = key
+            indptr, cols, cell = self._listed_cache
+        else:
+            indptr, cols, cell = self._listed(own, tracks)
+        return self._observation(
+            own,
+            indptr,
+            cols,
+            tracks.position_m.reshape(-1, 3).take(cell, axis=0),
+            tracks.track_velocity_mps().reshape(-1, 3).take(cell, axis=0),
+            np.asarray(tracks.radius_m, dtype=float).reshape(-1).take(cell),
+        )
+
+    def _listed(self, own: FleetState, tracks: TrackTable) -> tuple[IntArray, IntArray, IntArray]:
+        """(indptr, track column, flat table index) of the listed tracks, row-major."""
         n = own.n_agents
         listed = tracks.valid & own.active[:, None]
         listed[np.arange(n), np.arange(n)] = False  # never one's own track
@@ -214,14 +236,7 @@ class ObservationBuilder:
             listed &= np.einsum("ijc,ijc->ij", gap, gap) <= self.neighbour_radius_m**2
         rows, cols = np.nonzero(listed)  # row-major: by agent, then by column
         cell = rows * listed.shape[1] + cols  # flat (row, column) index: one take per array
-        return self._observation(
-            own,
-            _indptr(rows, n),
-            cols.astype(np.int64),
-            tracks.position_m.reshape(-1, 3).take(cell, axis=0),
-            tracks.track_velocity_mps().reshape(-1, 3).take(cell, axis=0),
-            np.asarray(tracks.radius_m, dtype=float).reshape(-1).take(cell),
-        )
+        return _indptr(rows, n), cols.astype(np.int64), cell
 
     def from_truth(self, own: FleetState, truth: FleetState, radius_m: FloatArray) -> Observation:
         """Observations with perfect tracks of ``truth`` (ideal surveillance).

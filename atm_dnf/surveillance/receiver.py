@@ -141,6 +141,16 @@ class TrackRows:
             The sender slots kept (all by default).
         """
         c = columns
+        if isinstance(c, slice) and c == slice(None):  # every slot: the arrays themselves
+            return TrackTable(
+                self.position_m,
+                self.orientation_rad,
+                self.speed_mps,
+                radius_m,
+                self.age_s,
+                self.valid,
+                self.velocity_mps,
+            )
         return TrackTable(
             self.position_m[:, c],
             self.orientation_rad[:, c],
@@ -401,7 +411,8 @@ class Receiver:
                     t_s, int(i), "track_expired", f"track of {self.slot_name(int(i), int(j))}"
                 )
         self._prev_valid = valid
-        return TrackRows(pos, orient.copy(), speed.copy(), age, valid, velocity.copy())
+        # the derived arrays are read-only and shared by the tables of one store version
+        return TrackRows(pos, orient, speed, age, valid, velocity)
 
 
 def apply_replay_rule(

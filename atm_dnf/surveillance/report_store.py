@@ -289,7 +289,7 @@ class ReportStore:
         return self._usable_cache[1]
 
     def derived(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """What the tracks say of direction and speed, cached per version (do not modify).
+        """What the tracks say of direction and speed, cached per version (read-only).
 
         Returns
         -------
@@ -320,5 +320,7 @@ class ReportStore:
         velocity = signed_speed[..., None] * forward_unit_vector(
             orientation[..., 1], orientation[..., 2]
         )
+        for shared in (orientation, signed_speed, velocity):  # every table of this version
+            shared.flags.writeable = False
         self._derived = (self.version, orientation, signed_speed, velocity)
         return orientation, signed_speed, velocity
