@@ -59,6 +59,7 @@ from pymavlink.dialects.v20 import common
 from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame, geodetic_to_ecef
 from atm_dnf.state import FloatArray
 from atm_dnf.surveillance import fields
+from atm_dnf.surveillance.packet_arrays import PacketArrays
 from atm_dnf.surveillance.signing import (
     DEFAULT_EPOCH_UNIX_S,
     MALFORMED,
@@ -281,6 +282,15 @@ class Broadcaster:
         ]
         # per transmitter: (t_s, (bank, elevation, azimuth)) of its previous broadcast
         self._previous_attitude: dict[int, tuple[float, tuple[float, float, float]]] = {}
+        # unsigned packets are packed as arrays (the same bytes); False: every packet through
+        # pymavlink's message objects (the reference; signed packets always are)
+        self.packs_as_arrays = key is None
+        self._icao = np.array([ident.icao for ident in self.identities], dtype=np.int64)
+        self._callsigns = np.array([ident.callsign for ident in self.identities], dtype="S9")
+        self._attitude_arrays = PacketArrays(common.MAVLink_attitude_message)
+        self._position_arrays = PacketArrays(
+            common.MAVLink_adsb_vehicle_message if message == ADSB_VEHICLE else _GPI_MSG
+        )
 
     def attitude_rates(self, k: int, t_s: float, attitude: Sequence[float]) -> tuple[float, ...]:
         """Rates of transmitter ``k``'s angles since its previous broadcast [rad/s], shape (3,).
@@ -340,85 +350,112 @@ class Broadcaster:
         t_ms = int(fields.s_to_ms_u32(t_s))
         ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
         sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
-        if self.message == ADSB_VEHICLE:
+        adsb = self.message == ADSB_VEHICLE
+        rows = np.asarray(index, dtype=np.int64)
+        # every field of the position message by name (pymavlink's), one value or one per row
+        columns: dict[str, Any]
+        if adsb:
             ground_speed = np.hypot(v[:, 0], v[:, 1])
             hor_q = fields.speed_to_cmps_u16(ground_speed)
             ver_q = fields.adsb_ver_velocity(v[:, 2])
             course = np.where(ground_speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
-            hdg = fields.azimuth_to_cdeg(course)
             sat = sat | hor_q.saturated | ver_q.saturated
-            # the fields of each row in the order of MAVLink_adsb_vehicle_message's
-            # arguments after ICAO_address (plain Python ints: numpy scalars pack slowly)
-            position_rows = zip(
-                lat_q.value.tolist(),
-                lon_q.value.tolist(),
-                alt_q.value.tolist(),
-                hdg.tolist(),
-                hor_q.value.tolist(),
-                ver_q.value.tolist(),
-                strict=True,
-            )
+            columns = {
+                "ICAO_address": self._icao[rows],
+                "lat": lat_q.value,
+                "lon": lon_q.value,
+                "altitude_type": common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+                "altitude": alt_q.value,
+                "heading": fields.azimuth_to_cdeg(course),
+                "hor_velocity": hor_q.value,
+                "ver_velocity": ver_q.value,
+                "callsign": self._callsigns[rows],
+                "emitter_type": common.ADSB_EMITTER_TYPE_UAV,
+                "tslc": 0,
+                "flags": ADSB_FLAGS,
+                "squawk": 0,
+            }
         else:
             vel_q = fields.velocity_to_cmps_i16(v)
             rel_q = fields.m_to_mm(-pos[:, 2])
-            hdg = fields.azimuth_to_cdeg(att[:, 2])
             sat = sat | np.any(vel_q.saturated, axis=1) | rel_q.saturated
-            position_rows = zip(
-                lat_q.value.tolist(),
-                lon_q.value.tolist(),
-                alt_q.value.tolist(),
-                rel_q.value.tolist(),
-                *vel_q.value.T.tolist(),
-                hdg.tolist(),
-                strict=True,
-            )
-        adsb = self.message == ADSB_VEHICLE
-        attitude_msg = common.MAVLink_attitude_message
-        adsb_msg = common.MAVLink_adsb_vehicle_message
-        gpi_msg = common.MAVLink_global_position_int_message
-        given_rates = (
-            [None] * m
-            if body_rates_radps is None
-            else np.asarray(body_rates_radps, dtype=float).tolist()
-        )
+            columns = {
+                "time_boot_ms": t_ms,
+                "lat": lat_q.value,
+                "lon": lon_q.value,
+                "alt": alt_q.value,
+                "relative_alt": rel_q.value,
+                "vx": vel_q.value[:, 0],
+                "vy": vel_q.value[:, 1],
+                "vz": vel_q.value[:, 2],
+                "hdg": fields.azimuth_to_cdeg(att[:, 2]),
+            }
+        angles = att.tolist()
+        if body_rates_radps is None:
+            rates = [self.attitude_rates(k, t_s, a) for k, a in zip(index, angles, strict=True)]
+        else:
+            rates = np.asarray(body_rates_radps, dtype=float).tolist()
+            for k, a in zip(index, angles, strict=True):
+                self._previous_attitude[k] = (t_s, (a[0], a[1], a[2]))
+        attitude_columns = {"time_boot_ms": t_ms, "roll": att[:, 0], "pitch": att[:, 1]}
+        attitude_columns["yaw"] = att[:, 2]
+        r = np.asarray(rates, dtype=float).reshape(m, 3)
+        attitude_columns.update(rollspeed=r[:, 0], pitchspeed=r[:, 1], yawspeed=r[:, 2])
+        saturated = sat.tolist()
+        if self.packs_as_arrays:
+            packed = self._pack_arrays(index, attitude_columns, columns)
+            if packed is not None:
+                return [
+                    Datagram(self.identities[k].system_id, pair, flag)
+                    for k, pair, flag in zip(index, packed, saturated, strict=True)
+                ]
+        # pymavlink's message objects, one per packet (signed, or values it must refuse)
+        position_msg = common.MAVLink_adsb_vehicle_message if adsb else _GPI_MSG
         out: list[Datagram] = []
-        for k, angles, rates, fields_row, saturated in zip(
-            index, att.tolist(), given_rates, position_rows, sat.tolist(), strict=True
-        ):
+        for row, k in enumerate(index):
             link = self._links[k]
-            ident = self.identities[k]
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
-            roll, pitch, yaw = angles
-            if rates is None:
-                p, q, r = self.attitude_rates(k, t_s, angles)
-            else:
-                p, q, r = rates
-                self._previous_attitude[k] = (t_s, (roll, pitch, yaw))
-            att_msg = attitude_msg(t_ms, roll, pitch, yaw, p, q, r)
-            if adsb:
-                la, lo, al, hd, hor, ver = fields_row
-                pos_msg: Any = adsb_msg(
-                    ident.icao,
-                    la,
-                    lo,
-                    common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-                    al,
-                    hd,
-                    hor,
-                    ver,
-                    ident.callsign,
-                    common.ADSB_EMITTER_TYPE_UAV,
-                    0,
-                    ADSB_FLAGS,
-                    0,
-                )
-            else:
-                pos_msg = gpi_msg(t_ms, *fields_row)
+            roll, pitch, yaw = angles[row]
+            p, q, r_ = rates[row]
+            att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, p, q, r_)
+            pos_msg = position_msg(**{name: _row_value(c, row) for name, c in columns.items()})
             out.append(
-                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), saturated)
+                Datagram(
+                    self.identities[k].system_id,
+                    (link.pack(att_msg), link.pack(pos_msg)),
+                    saturated[row],
+                )
             )
         return out
+
+    def _pack_arrays(
+        self, index: Sequence[int], attitude: dict[str, Any], position: dict[str, Any]
+    ) -> list[tuple[bytes, bytes]] | None:
+        """(ATTITUDE, position) packets of every transmitter in ``index``, unsigned, packed as
+        arrays (:mod:`atm_dnf.surveillance.packet_arrays`: pymavlink's bytes); advances
+        each one's sequence number by 2. None (nothing advanced) if struct would refuse
+        a value."""
+        links = [self._links[k] for k in index]
+        seq = np.array([link.seq for link in links], dtype=np.int64)
+        sysid = [self.identities[k].system_id for k in index]
+        att = self._attitude_arrays.pack(attitude, seq.tolist(), sysid, COMPONENT_ID)
+        pos = self._position_arrays.pack(position, ((seq + 1) % 256).tolist(), sysid, COMPONENT_ID)
+        if att is None or pos is None:
+            return None
+        for link, s in zip(links, seq.tolist(), strict=True):
+            link.seq = (s + 2) % 256
+        return list(zip(att, pos, strict=True))
+
+
+_GPI_MSG = common.MAVLink_global_position_int_message
+
+
+def _row_value(column: Any, row: int) -> Any:
+    """The Python value of one row of a column (a scalar column is every row's value)."""
+    if isinstance(column, np.ndarray):
+        return column[row].item()
+    return column
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,10 @@ is set; anything it does not read exactly goes back to the general path
 * :func:`interpret_fleet` turns the packets of M datagrams, each an ATTITUDE
   and a position message of one sender, into one :class:`FleetBroadcast`
   (arrays of shape (M,) and (M, 3)), through the same field conversions as
-  the general path (:func:`~atm_dnf.surveillance.codec.position_fields`).
+  the general path (:func:`~atm_dnf.surveillance.codec.position_fields`);
+* :func:`unpack_fleet` does both for a whole broadcast instant with the packets
+  of each type read together as arrays (what the receiver calls; the two
+  functions above are its reference).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from atm_dnf.geodesy import LocalFrame
 from atm_dnf.state import FloatArray
 from atm_dnf.surveillance import fields
 from atm_dnf.surveillance.codec import MAX_ABS_ANGLE_RAD, NedMap, position_fields
+from atm_dnf.surveillance.packet_arrays import PacketArrays
 
 
 @dataclass(frozen=True)
@@ -183,4 +187,67 @@ def interpret_fleet(
         velocity_mps=pf.velocity_mps,
         t_attitude_s=t_attitude,
         attitude_rad=np.array(att_rows, dtype=float),
+    )
+
+
+_ATTITUDE_ARRAYS = PacketArrays(_ATTITUDE)
+_POSITION_ARRAYS = {cls.id: PacketArrays(cls) for cls in (_ADSB, _GPI)}
+_ADSB_NAMES = ("lat", "lon", "altitude", "heading", "hor_velocity", "ver_velocity", "flags")
+_GPI_NAMES = ("lat", "lon", "alt", "hdg", "vx", "vy", "vz", "time_boot_ms")
+
+
+def unpack_fleet(
+    packets: Sequence[Sequence[bytes]], frame: LocalFrame | NedMap
+) -> FleetBroadcast | None:
+    """:func:`unpack_plain` of every packet, then :func:`interpret_fleet`, as arrays.
+
+    The packets of each type are checked and read together
+    (:meth:`~atm_dnf.surveillance.packet_arrays.PacketArrays.unpack`: the checks of
+    :func:`unpack_plain`, pymavlink's payload layout); the same result as the two
+    functions (tested), or None where they would give None.
+
+    Parameters
+    ----------
+    packets : sequence of sequences of bytes
+        The packets of M datagrams.
+    frame : LocalFrame or NedMap
+        Scenario NED frame.
+    """
+    m = len(packets)
+    if m == 0 or any(len(d) != 2 for d in packets):
+        return None
+    first = packets[0][1]
+    kind = first[7] | first[8] << 8 | first[9] << 16 if len(first) >= 10 else -1
+    position_arrays = _POSITION_ARRAYS.get(kind)
+    if position_arrays is None:
+        return None
+    att = _ATTITUDE_ARRAYS.unpack([d[0] for d in packets])
+    pos = position_arrays.unpack([d[1] for d in packets])
+    if att is None or pos is None or not np.array_equal(att[1], pos[1]):
+        return None
+    a, p = att[0], pos[0]
+    angles = np.column_stack([a["roll"], a["pitch"], a["yaw"]]).astype(float)
+    if not (np.isfinite(angles) & (np.abs(angles) <= MAX_ABS_ANGLE_RAD)).all():
+        return None
+    is_adsb = kind == _ADSB.id
+    table = np.column_stack([p[n] for n in (_ADSB_NAMES if is_adsb else _GPI_NAMES)]).astype(
+        np.int64
+    )
+    empty_a, empty_g = np.zeros((0, 7), dtype=np.int64), np.zeros((0, 8), dtype=np.int64)
+    pf = (
+        position_fields(table, empty_g, frame)
+        if is_adsb
+        else position_fields(empty_a, table, frame)
+    )
+    if not pf.ok.all():
+        return None
+    t_attitude = a["time_boot_ms"].astype(np.int64) / fields.MS_PER_S
+    return FleetBroadcast(
+        system_id=att[1],
+        icao=p["ICAO_address"].astype(np.int64) if is_adsb else np.full(m, -1, dtype=np.int64),
+        t_position_s=t_attitude if is_adsb else pf.t_gpi_s,
+        position_m=pf.position_m,
+        velocity_mps=pf.velocity_mps,
+        t_attitude_s=t_attitude,
+        attitude_rad=angles,
     )

@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from pymavlink.dialects.v20 import common
 
 from atm_dnf.surveillance.codec import COMPONENT_ID, Identity
+from atm_dnf.surveillance.packet_arrays import PacketArrays
 from atm_dnf.surveillance.signing import DEFAULT_EPOCH_UNIX_S, SecureMAVLink, signing_timestamp
 
 HEARTBEAT_HZ = 1  # [Hz] as MAVLink recommends
@@ -74,6 +75,11 @@ class HeartbeatBeacon:
         self._message = common.MAVLink_heartbeat_message(
             VEHICLE_TYPE, AUTOPILOT_TYPE, BASE_MODE, 0, SYSTEM_STATUS, 3
         )
+        self._identities = tuple(identities)
+        # unsigned HEARTBEATs are packed as arrays (pymavlink's bytes); False: one pack each
+        self.packs_as_arrays = key is None
+        self._arrays = PacketArrays(common.MAVLink_heartbeat_message)
+        self._columns = {n: getattr(self._message, n) for n in self._arrays.dtype.names or ()}
         self._links = [
             SecureMAVLink(
                 ident.system_id,
@@ -88,6 +94,15 @@ class HeartbeatBeacon:
     def encode(self, t_s: float, index: Sequence[int]) -> list[bytes]:
         """One HEARTBEAT packet per aircraft in ``index`` (rows of ``identities``),
         sent at simulated time ``t_s`` [s]."""
+        if self.packs_as_arrays and len(index):
+            links = [self._links[k] for k in index]
+            seq = [link.seq for link in links]
+            sysid = [self._identities[k].system_id for k in index]
+            packets = self._arrays.pack(self._columns, seq, sysid, COMPONENT_ID)
+            if packets is not None:
+                for link, s in zip(links, seq, strict=True):
+                    link.seq = (s + 1) % 256
+                return packets
         ts = signing_timestamp(t_s, self.epoch_unix_s)
         out: list[bytes] = []
         for k in index:

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -52,12 +52,7 @@ from atm_dnf.surveillance.codec import (
     interpret,
     merge_reports,
 )
-from atm_dnf.surveillance.fleet_broadcast import (
-    FleetBroadcast,
-    PlainPacket,
-    interpret_fleet,
-    unpack_plain,
-)
+from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast, unpack_fleet
 from atm_dnf.surveillance.report_store import AGE_EPS_S, ReportStore
 from atm_dnf.surveillance.signing import REPLAY, Rejection, ReplayGuard, SecureMAVLink
 from atm_dnf.surveillance.track_kernel import track_arrays
@@ -241,13 +236,7 @@ class Receiver:
         """
         if self.decode_per_receiver or self.key is not None:
             return self.decode(datagrams)
-        plain: list[list[PlainPacket]] = []
-        for d in datagrams:
-            row = [unpack_plain(p) for p in d.packets]
-            if any(p is None for p in row):
-                return self.decode(datagrams)
-            plain.append(cast(list[PlainPacket], row))
-        fleet = interpret_fleet(plain, self._to_ned)
+        fleet = unpack_fleet([d.packets for d in datagrams], self._to_ned)
         if fleet is not None and self._plain_fleet(fleet, datagrams):
             return fleet
         return self.decode(datagrams)

@@ -1,0 +1,248 @@
+"""Many unsigned MAVLink 2 packets of one message type at once, as pymavlink packs them.
+
+Where it sits: the fleet's broadcasts and heartbeats
+(:class:`~atm_dnf.surveillance.codec.Broadcaster`,
+:class:`~atm_dnf.surveillance.heartbeat.HeartbeatBeacon`) send, at one instant, one
+packet of the same type per aircraft; unsigned, :class:`PacketArrays` packs them
+together from arrays with pymavlink's own tables instead of building and packing
+one message object per aircraft:
+
+* the payload layout is the type's ``unpacker`` (its ``struct`` format, fields in
+  ``ordered_fieldnames`` order) read as a numpy structured dtype
+  (:func:`payload_dtype`), so the payload bytes are ``struct.pack``'s;
+* MAVLink 2 framing as ``MAVLink_message._pack`` does it: trailing zero bytes of
+  the payload trimmed (at least one byte kept), the 10-byte header (0xFD, length,
+  no flags, sequence number, system id, component id, 24-bit message id), and the
+  CRC (pymavlink's ``x25crc``) of header and payload followed by the type's
+  ``crc_extra``.
+
+The packets are byte-identical to ``message.pack(mav)`` (tested on random, seeded
+states, sequence numbers and system ids, for every type used). Values that
+``struct.pack`` would refuse (an integer out of its field's range, a non-integer in
+an integer field, a float beyond float32) are not packed here: :meth:`PacketArrays.pack`
+returns None and the caller packs with pymavlink, which raises as before. Signed
+packets always go through pymavlink (:mod:`atm_dnf.surveillance.signing`).
+
+:meth:`PacketArrays.unpack` is the reverse for plain packets of the type (the
+checks of :func:`~atm_dnf.surveillance.fleet_broadcast.unpack_plain`: unsigned
+MAVLink 2, length, message id, CRC), returning the payloads as one structured array.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import common
+
+HEADER_BYTES = 10  # MAVLink 2 header: magic, len, incompat, compat, seq, sysid, compid, msgid x3
+CRC_BYTES = 2
+_STRUCT_CODES = {
+    "B": "u1",
+    "b": "i1",
+    "H": "u2",
+    "h": "i2",
+    "I": "u4",
+    "i": "i4",
+    "Q": "u8",
+    "q": "i8",
+    "f": "f4",
+    "d": "f8",
+}
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+_X25_START = 0xFFFF
+
+
+_KINDS_TAKEN = {"S": "S", "i": "iub", "u": "iub", "f": "iubf", "d": "iubf"}
+"""numpy dtype kinds of the values each field kind takes ("f": float32, "d": float64)."""
+
+
+def _scalar_fits(value: Any, kind: str, lo: int, hi: int) -> bool:
+    """Whether ``struct.pack`` takes the Python value ``value`` for a field of ``kind``."""
+    if kind == "S":
+        return isinstance(value, bytes)
+    if kind in "iu":
+        return isinstance(value, int) and lo <= value <= hi
+    if not isinstance(value, int | float):
+        return False
+    return kind != "f" or abs(value) <= _FLOAT32_MAX
+
+
+def _crc(data: bytes) -> int:
+    """pymavlink's ``x25crc(data).crc``: its fastcrc function when it has one."""
+    fast = common.mcrf4xx
+    if fast is not None:
+        return int(fast(data, _X25_START))
+    return int(common.x25crc(data).crc)
+
+
+def payload_dtype(message_class: Any) -> np.dtype:
+    """The payload of a pymavlink message type as a packed little-endian structured dtype.
+
+    Fields are named and ordered as the type's ``ordered_fieldnames`` (wire order);
+    ``char[n]`` fields are ``S<n>``. Types with numeric array fields are not supported.
+
+    Raises
+    ------
+    ValueError
+        If the type's ``unpacker`` format is not a little-endian list of scalars and
+        strings, or its size differs from the dtype's.
+    """
+    fmt = message_class.unpacker.format
+    tokens = re.findall(r"(\d*)([a-zA-Z])", fmt[1:])
+    names = list(message_class.ordered_fieldnames)
+    if not fmt.startswith("<") or len(tokens) != len(names):
+        raise ValueError(f"{message_class.msgname}: unsupported payload format {fmt!r}")
+    formats = []
+    for count, code in tokens:
+        if code == "s":
+            formats.append(f"S{int(count or 1)}")
+        elif code in _STRUCT_CODES and not count:
+            formats.append("<" + _STRUCT_CODES[code])
+        else:
+            raise ValueError(f"{message_class.msgname}: unsupported payload field {count}{code}")
+    dtype = np.dtype({"names": names, "formats": formats})
+    if dtype.itemsize != message_class.unpacker.size:
+        raise ValueError(f"{message_class.msgname}: payload size {dtype.itemsize} != struct's")
+    return dtype
+
+
+class PacketArrays:
+    """Packs and unpacks unsigned MAVLink 2 packets of one message type as arrays.
+
+    Parameters
+    ----------
+    message_class : pymavlink message class
+        E.g. ``common.MAVLink_attitude_message``.
+    """
+
+    def __init__(self, message_class: Any) -> None:
+        self.message_class = message_class
+        self.dtype = payload_dtype(message_class)
+        self.size = self.dtype.itemsize
+        self.msg_id = int(message_class.id)
+        self.crc_extra = int(message_class.crc_extra)
+        self._msg_id_bytes = self.msg_id.to_bytes(3, "little")
+        self._fields: list[tuple[str, str, tuple[int, int]]] = []  # (name, kind, int range)
+        for name in self.dtype.names or ():
+            f = self.dtype.fields[name][0]  # type: ignore[index]
+            info = np.iinfo(f) if f.kind in "iu" else None
+            bounds = (int(info.min), int(info.max)) if info is not None else (0, 0)
+            kind = f.kind if f.kind != "f" else ("f" if f.itemsize == 4 else "d")
+            self._fields.append((name, kind, bounds))
+
+    def payloads(self, columns: Mapping[str, Any], n: int) -> np.ndarray | None:
+        """The (n,) structured payloads of ``columns`` (field name -> scalar or (n,) values),
+        or None if ``struct.pack`` would refuse some value (an integer out of its field's
+        range or of another type, a number beyond float32, a string where no bytes are)."""
+        values: list[Any] = []
+        ints: list[np.ndarray] = []
+        int_bounds: list[tuple[int, int]] = []
+        floats: list[np.ndarray] = []
+        for name, kind, (lo, hi) in self._fields:
+            value = columns[name]
+            if not isinstance(value, np.ndarray):  # one value for every row: checked here
+                if not _scalar_fits(value, kind, lo, hi):
+                    return None
+            elif value.shape != (n,) or value.dtype.kind not in _KINDS_TAKEN[kind]:
+                return None
+            elif kind in ("i", "u"):
+                ints.append(value)
+                int_bounds.append((lo, hi))
+            elif kind == "f":
+                floats.append(value)
+            values.append(value)
+        if ints:
+            lo_, hi_ = np.array(int_bounds, dtype=np.int64).T
+            table = np.stack(ints)
+            if ((table < lo_[:, None]) | (table > hi_[:, None])).any():
+                return None
+        # float32: struct refuses what overflows it (NaN and inf also go to pymavlink)
+        if floats and not np.abs(np.stack(floats)).max() <= _FLOAT32_MAX:
+            return None
+        rec = np.zeros(n, dtype=self.dtype)
+        for (name, _, _), value in zip(self._fields, values, strict=True):
+            rec[name] = value
+        return rec
+
+    def pack(
+        self,
+        columns: Mapping[str, Any],
+        seq: Sequence[int],
+        system_id: Sequence[int],
+        component_id: int,
+    ) -> list[bytes] | None:
+        """One unsigned MAVLink 2 packet per row: ``message.pack(mav)`` of each.
+
+        Parameters
+        ----------
+        columns : mapping of str to scalar or array, shape (M,)
+            Every payload field by name (pymavlink's field names; ``char[n]`` as bytes).
+        seq, system_id : sequence of int, length M
+            Header sequence number (0..255) and system id of each packet.
+        component_id : int
+            Header component id of every packet.
+
+        Returns
+        -------
+        list of bytes, length M, or None
+            None if ``struct.pack`` would refuse some value (pack with pymavlink).
+        """
+        m = len(seq)
+        rec = self.payloads(columns, m)
+        if rec is None:
+            return None
+        size = self.size
+        payload = rec.view(np.uint8).reshape(m, size)
+        nonzero = payload != 0
+        # MAVLink 2 trims trailing zero bytes, keeping at least one
+        plen = np.where(nonzero.any(axis=1), size - np.argmax(nonzero[:, ::-1], axis=1), 1)
+        width = HEADER_BYTES + size + CRC_BYTES + 1
+        buf = np.zeros((m, width), dtype=np.uint8)
+        buf[:, 0] = common.PROTOCOL_MARKER_V2
+        buf[:, 1] = plen
+        buf[:, 4] = np.asarray(seq, dtype=np.int64)
+        buf[:, 5] = np.asarray(system_id, dtype=np.int64)
+        buf[:, 6] = component_id
+        buf[:, 7:10] = np.frombuffer(self._msg_id_bytes, dtype=np.uint8)
+        buf[:, HEADER_BYTES : HEADER_BYTES + size] = payload
+        ends = HEADER_BYTES + plen  # the CRC covers header[1:], the payload and crc_extra
+        buf[np.arange(m), ends] = self.crc_extra
+        blob = buf.tobytes()
+        starts = range(0, m * width, width)
+        stops = (ends + np.arange(0, m * width, width)).tolist()
+        return [
+            blob[a:b] + _crc(blob[a + 1 : b + 1]).to_bytes(2, "little")
+            for a, b in zip(starts, stops, strict=True)
+        ]
+
+    def unpack(self, packets: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray] | None:
+        """Payloads and system ids of plain packets of this type, or None if some packet is not.
+
+        Plain: unsigned MAVLink 2, length byte matching the packet, this message id,
+        valid CRC (the checks of ``unpack_plain``); payloads zero-padded to full size.
+
+        Returns
+        -------
+        payloads : ndarray, structured :attr:`dtype`, shape (M,)
+        system_id : ndarray of int64, shape (M,)
+        """
+        overhead = HEADER_BYTES + CRC_BYTES
+        extra = bytes((self.crc_extra,))
+        size, msg_id = self.size, self._msg_id_bytes
+        chunks = []
+        sysids = []
+        for p in packets:
+            n = len(p)
+            if n < overhead or p[0] != common.PROTOCOL_MARKER_V2 or p[2] != 0:
+                return None
+            if p[1] != n - overhead or p[7:10] != msg_id:
+                return None
+            if _crc(p[1:-2] + extra) != p[-2] | p[-1] << 8:
+                return None
+            chunks.append(p[HEADER_BYTES:-2].ljust(size, b"\0")[:size])
+            sysids.append(p[5])
+        payloads = np.frombuffer(b"".join(chunks), dtype=self.dtype)
+        return payloads, np.array(sysids, dtype=np.int64)
