@@ -101,3 +101,39 @@ def test_identity_fields():
     with pytest.raises(ValueError):
         f.icao_address(0)
     assert f.callsign_field("a1-x/very-long") == b"A1 X VER"
+
+
+def test_saturate_rows_equals_each_quantiser():
+    """One quantisation of several fields gives each field's quantiser's values and flags,
+    NaN, infinities and out-of-range values included."""
+    rng = np.random.default_rng(21)
+    x = rng.normal(0.0, 1.0, 64) * rng.choice([1.0, 1e3, 1e6], 64)
+    x[:4] = [np.nan, np.inf, -np.inf, 0.0]
+    with np.errstate(invalid="ignore"):  # NaN and inf inputs (this module raises on them)
+        singles, rows = _singles_and_rows(x)
+    n_saturated = 0
+    for single, row in zip(singles, rows, strict=True):
+        assert np.array_equal(single.value, row.value)
+        assert np.array_equal(single.saturated, row.saturated)
+        n_saturated += int(row.saturated.sum())
+    assert n_saturated > 4
+
+
+def _singles_and_rows(x):
+    singles = [
+        f.lat_to_dege7(x / 1e4),
+        f.lon_to_dege7(x),
+        f.m_to_mm(x * 1e3),
+        f.speed_to_cmps_u16(x),
+        f.velocity_to_cmps_i16(x),
+    ]
+    rows = f.saturate_rows(
+        [
+            (f.lat_scaled(x / 1e4), f.LAT_RANGE),
+            (f.lon_scaled(x), f.LON_RANGE),
+            (f.mm_scaled(x * 1e3), f.MM_RANGE),
+            (f.cmps_scaled(x), f.CMPS_U16_RANGE),
+            (f.cmps_scaled(x), f.CMPS_I16_RANGE),
+        ]
+    )
+    return singles, rows

@@ -342,22 +342,37 @@ class Broadcaster:
             return []
         pos = np.asarray(position_m, dtype=float)
         lat, lon, alt = ned_to_geodetic(self.frame, pos, self._to_ned)
-        lat_q = fields.lat_to_dege7(lat)
-        lon_q = fields.lon_to_dege7(lon)
-        alt_q = fields.m_to_mm(alt)
         v = np.asarray(velocity_mps, dtype=float)
+        adsb = self.message == ADSB_VEHICLE
+        ground_speed = np.hypot(v[:, 0], v[:, 1]) if adsb else None
+        # every saturating field in one quantisation (the fields' quantisers, element by element)
+        quantised = fields.saturate_rows(
+            [
+                (fields.lat_scaled(lat), fields.LAT_RANGE),
+                (fields.lon_scaled(lon), fields.LON_RANGE),
+                (fields.mm_scaled(alt), fields.MM_RANGE),
+            ]
+            + (
+                [
+                    (fields.cmps_scaled(ground_speed), fields.CMPS_U16_RANGE),
+                    (fields.cmps_scaled(-v[:, 2]), fields.CMPS_I16_RANGE),  # ver_velocity: UP
+                ]
+                if adsb
+                else [(fields.cmps_scaled(v[:, c]), fields.CMPS_I16_RANGE) for c in range(3)]
+                + [(fields.mm_scaled(-pos[:, 2]), fields.MM_RANGE)]  # relative_alt
+            )
+        )
+        lat_q, lon_q, alt_q = quantised[:3]
         att = np.asarray(attitude_rad, dtype=float)
         t_ms = int(fields.s_to_ms_u32(t_s))
         ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
         sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
-        adsb = self.message == ADSB_VEHICLE
         rows = np.asarray(index, dtype=np.int64)
         # every field of the position message by name (pymavlink's), one value or one per row
         columns: dict[str, Any]
         if adsb:
-            ground_speed = np.hypot(v[:, 0], v[:, 1])
-            hor_q = fields.speed_to_cmps_u16(ground_speed)
-            ver_q = fields.adsb_ver_velocity(v[:, 2])
+            assert ground_speed is not None
+            hor_q, ver_q = quantised[3:]
             course = np.where(ground_speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
             sat = sat | hor_q.saturated | ver_q.saturated
             columns = {
@@ -376,18 +391,17 @@ class Broadcaster:
                 "squawk": 0,
             }
         else:
-            vel_q = fields.velocity_to_cmps_i16(v)
-            rel_q = fields.m_to_mm(-pos[:, 2])
-            sat = sat | np.any(vel_q.saturated, axis=1) | rel_q.saturated
+            vx_q, vy_q, vz_q, rel_q = quantised[3:]
+            sat = sat | vx_q.saturated | vy_q.saturated | vz_q.saturated | rel_q.saturated
             columns = {
                 "time_boot_ms": t_ms,
                 "lat": lat_q.value,
                 "lon": lon_q.value,
                 "alt": alt_q.value,
                 "relative_alt": rel_q.value,
-                "vx": vel_q.value[:, 0],
-                "vy": vel_q.value[:, 1],
-                "vz": vel_q.value[:, 2],
+                "vx": vx_q.value,
+                "vy": vy_q.value,
+                "vz": vz_q.value,
                 "hdg": fields.azimuth_to_cdeg(att[:, 2]),
             }
         angles = att.tolist()

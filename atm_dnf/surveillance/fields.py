@@ -31,7 +31,8 @@ over ground, clockwise from north, in ``[0, 36000)`` cdeg.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -67,7 +68,7 @@ class Quantised(NamedTuple):
     saturated: BoolArray
 
 
-def _saturate(scaled: FloatArray, lo: int, hi: int) -> Quantised:
+def _saturate(scaled: FloatArray, lo: Any, hi: Any) -> Quantised:
     """Round ``scaled`` to integers and clip to ``[lo, hi]`` (NaN saturates to ``lo``)."""
     scaled = np.asarray(scaled, dtype=float)
     finite = np.isfinite(scaled)
@@ -76,21 +77,61 @@ def _saturate(scaled: FloatArray, lo: int, hi: int) -> Quantised:
     return Quantised(np.clip(rounded, lo, hi).astype(np.int64), saturated)
 
 
+def saturate_rows(rows: Sequence[tuple[FloatArray, tuple[int, int]]]) -> list[Quantised]:
+    """Several quantisations of (M,) arrays in one set of numpy calls (an encoder's fields).
+
+    Each row is ``(scaled, (lo, hi))``: the field value before rounding (the ``*_scaled``
+    functions) and its range (the ``*_RANGE`` constants); the result of each is the
+    same as its quantiser's (e.g. ``saturate_rows([(lat_scaled(x), LAT_RANGE)])[0]`` is
+    ``lat_to_dege7(x)``), element by element.
+    """
+    scaled = np.stack([np.asarray(r, dtype=float) for r, _ in rows])
+    bounds = np.array([b for _, b in rows], dtype=float)
+    q = _saturate(scaled, bounds[:, :1], bounds[:, 1:])
+    return [Quantised(q.value[k], q.saturated[k]) for k in range(len(rows))]
+
+
+LAT_RANGE = (-900_000_000, 900_000_000)  # [degE7] +-90 deg
+LON_RANGE = (-1_800_000_000, 1_800_000_000)  # [degE7] +-180 deg
+MM_RANGE = (INT32_MIN, INT32_MAX)  # [mm] int32
+CMPS_U16_RANGE = (0, UINT16_MAX)  # [cm/s] uint16
+CMPS_I16_RANGE = (INT16_MIN, INT16_MAX)  # [cm/s] int16
+
+
+def lat_scaled(lat_deg: ArrayLike) -> FloatArray:
+    """Latitude [deg] in degE7, before rounding."""
+    return np.asarray(lat_deg, dtype=float) * DEGE7_PER_DEG
+
+
+def lon_scaled(lon_deg: ArrayLike) -> FloatArray:
+    """Longitude [deg] wrapped to [-180, 180) in degE7, before rounding."""
+    lon = np.asarray(lon_deg, dtype=float)
+    wrapped: FloatArray = np.mod(lon + 180.0, 360.0) - 180.0
+    return wrapped * DEGE7_PER_DEG
+
+
+def mm_scaled(alt_m: ArrayLike) -> FloatArray:
+    """Length [m] in mm, before rounding."""
+    return np.asarray(alt_m, dtype=float) * MM_PER_M
+
+
+def cmps_scaled(speed_mps: ArrayLike) -> FloatArray:
+    """Speed or velocity component [m/s] in cm/s, before rounding."""
+    return np.asarray(speed_mps, dtype=float) * CMPS_PER_MPS
+
+
 # --- latitude / longitude: int32 degE7 -------------------------------------------------
 
 
 def lat_to_dege7(lat_deg: ArrayLike) -> Quantised:
     """Latitude [deg] -> int32 degE7; beyond +-90 deg saturates."""
-    lat = np.asarray(lat_deg, dtype=float)
-    return _saturate(lat * DEGE7_PER_DEG, -900_000_000, 900_000_000)
+    return _saturate(lat_scaled(lat_deg), *LAT_RANGE)
 
 
 def lon_to_dege7(lon_deg: ArrayLike) -> Quantised:
     """Longitude [deg] -> int32 degE7, wrapped to [-180, 180) deg first (never saturates
     for finite input)."""
-    lon = np.asarray(lon_deg, dtype=float)
-    wrapped = np.mod(lon + 180.0, 360.0) - 180.0
-    return _saturate(wrapped * DEGE7_PER_DEG, -1_800_000_000, 1_800_000_000)
+    return _saturate(lon_scaled(lon_deg), *LON_RANGE)
 
 
 def dege7_to_deg(value: ArrayLike) -> FloatArray:
@@ -110,7 +151,7 @@ def dege7_valid(lat: ArrayLike, lon: ArrayLike) -> BoolArray:
 
 def m_to_mm(alt_m: ArrayLike) -> Quantised:
     """Altitude [m] -> int32 mm (saturates beyond +-2147 km)."""
-    return _saturate(np.asarray(alt_m, dtype=float) * MM_PER_M, INT32_MIN, INT32_MAX)
+    return _saturate(mm_scaled(alt_m), *MM_RANGE)
 
 
 def mm_to_m(value: ArrayLike) -> FloatArray:
@@ -149,12 +190,12 @@ def cdeg_valid(value: ArrayLike) -> BoolArray:
 
 def speed_to_cmps_u16(speed_mps: ArrayLike) -> Quantised:
     """Non-negative speed [m/s] -> uint16 cm/s; above 655.35 m/s (or negative) saturates."""
-    return _saturate(np.asarray(speed_mps, dtype=float) * CMPS_PER_MPS, 0, UINT16_MAX)
+    return _saturate(cmps_scaled(speed_mps), *CMPS_U16_RANGE)
 
 
 def velocity_to_cmps_i16(velocity_mps: ArrayLike) -> Quantised:
     """Signed velocity component [m/s] -> int16 cm/s; beyond +-327.67 m/s saturates."""
-    return _saturate(np.asarray(velocity_mps, dtype=float) * CMPS_PER_MPS, INT16_MIN, INT16_MAX)
+    return _saturate(cmps_scaled(velocity_mps), *CMPS_I16_RANGE)
 
 
 def cmps_to_mps(value: ArrayLike) -> FloatArray:
