@@ -344,7 +344,7 @@ class Broadcaster:
         lat, lon, alt = ned_to_geodetic(self.frame, pos, self._to_ned)
         v = np.asarray(velocity_mps, dtype=float)
         adsb = self.message == ADSB_VEHICLE
-        ground_speed = np.hypot(v[:, 0], v[:, 1]) if adsb else None
+        ground_speed = np.hypot(v[:, 0], v[:, 1])  # [m/s] ADSB_VEHICLE's hor_velocity
         # every saturating field in one quantisation (the fields' quantisers, element by element)
         quantised = fields.saturate_rows(
             [
@@ -371,7 +371,6 @@ class Broadcaster:
         # every field of the position message by name (pymavlink's), one value or one per row
         columns: dict[str, Any]
         if adsb:
-            assert ground_speed is not None
             hor_q, ver_q = quantised[3:]
             course = np.where(ground_speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
             sat = sat | hor_q.saturated | ver_q.saturated
