@@ -12,6 +12,7 @@ from pymavlink.dialects.v20 import common
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.surveillance.codec import Broadcaster, Identity
 from atm_dnf.surveillance.fleet_broadcast import interpret_fleet, unpack_fleet, unpack_plain
+from atm_dnf.surveillance.frame_kernel import x25_crc
 from atm_dnf.surveillance.heartbeat import HeartbeatBeacon
 from atm_dnf.surveillance.packet_arrays import PacketArrays, payload_dtype
 
@@ -223,3 +224,13 @@ def test_fleet_unpacked_as_arrays_equals_packet_by_packet(message: str) -> None:
         if got is not None and expected is not None:
             for name in expected.__dataclass_fields__:
                 assert np.array_equal(getattr(got, name), getattr(expected, name)), name
+
+
+def test_crc_kernel_is_pymavlinks_x25crc() -> None:
+    """The compiled CRC equals x25crc(data + extra byte) on random data of every length."""
+    rng = np.random.default_rng(15)
+    for n in range(0, 300, 7):
+        data = rng.integers(0, 256, n, dtype=np.uint8)
+        extra = int(rng.integers(0, 256))
+        expected = common.x25crc(data.tobytes() + bytes((extra,))).crc
+        assert x25_crc(data, 0, n, extra) == expected

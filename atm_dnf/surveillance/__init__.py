@@ -12,7 +12,10 @@ Vocabulary (one name, one thing, inside this package):
   fast path of unsigned, unjittered broadcasts).
 * **report store** (:class:`~atm_dnf.surveillance.report_store.ReportStore`):
   the newest position and attitude report of every sender slot at every
-  receiver; the only state MAVLink tracks come from.
+  receiver; the only state MAVLink tracks come from. What the reports say of
+  direction and speed is derived once per stored report; the track rows of a
+  planner tick add only what depends on t (ages, expiry, dead reckoning:
+  :mod:`~atm_dnf.surveillance.track_kernel`).
 * **receiver** (:class:`~atm_dnf.surveillance.receiver.Receiver`): the one
   receive path (decode, signing check, report store update, counters,
   events) shared by every MAVLink surveillance.

@@ -22,7 +22,9 @@ One broadcast instant (every ``physics_hz / rate_hz`` ticks):
    reported as events: all in the Receiver).
 
 The common case, unsigned and without jitter (the defaults), takes one array
-path through steps 2-4: the whole broadcast instant is decoded into one
+path through steps 1-4: every sender's packets are packed at once as arrays
+(:mod:`~atm_dnf.surveillance.packet_arrays`, the bytes pymavlink packs), the
+whole broadcast instant is decoded into one
 :class:`~atm_dnf.surveillance.fleet_broadcast.FleetBroadcast` (pymavlink's tables read
 the payloads without building message objects), travels as one queue entry
 with its (sender, receiver) delivery mask, and is stored at every receiver in

@@ -13,8 +13,9 @@ one message object per aircraft:
 * MAVLink 2 framing as ``MAVLink_message._pack`` does it: trailing zero bytes of
   the payload trimmed (at least one byte kept), the 10-byte header (0xFD, length,
   no flags, sequence number, system id, component id, 24-bit message id), and the
-  CRC (pymavlink's ``x25crc``) of header and payload followed by the type's
-  ``crc_extra``.
+  CRC (X.25, pymavlink's ``x25crc``) of header and payload followed by the type's
+  ``crc_extra``, for all packets in one compiled loop
+  (:mod:`~atm_dnf.surveillance.frame_kernel`).
 
 The packets are byte-identical to ``message.pack(mav)`` (tested on random, seeded
 states, sequence numbers and system ids, for every type used). Values that
@@ -35,10 +36,14 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from pymavlink.dialects.v20 import common
 
-HEADER_BYTES = 10  # MAVLink 2 header: magic, len, incompat, compat, seq, sysid, compid, msgid x3
-CRC_BYTES = 2
+from atm_dnf.surveillance.frame_kernel import (
+    CRC_BYTES,
+    HEADER_BYTES,
+    frame_packets,
+    read_packets,
+)
+
 _STRUCT_CODES = {
     "B": "u1",
     "b": "i1",
@@ -52,9 +57,6 @@ _STRUCT_CODES = {
     "d": "f8",
 }
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
-_X25_START = 0xFFFF
-
-
 _KINDS_TAKEN = {"S": "S", "i": "iub", "u": "iub", "f": "iubf", "d": "iubf"}
 """numpy dtype kinds of the values each field kind takes ("f": float32, "d": float64)."""
 
@@ -68,14 +70,6 @@ def _scalar_fits(value: Any, kind: str, lo: int, hi: int) -> bool:
     if not isinstance(value, int | float):
         return False
     return kind != "f" or abs(value) <= _FLOAT32_MAX
-
-
-def _crc(data: bytes) -> int:
-    """pymavlink's ``x25crc(data).crc``: its fastcrc function when it has one."""
-    fast = common.mcrf4xx
-    if fast is not None:
-        return int(fast(data, _X25_START))
-    return int(common.x25crc(data).crc)
 
 
 def payload_dtype(message_class: Any) -> np.dtype:
@@ -195,28 +189,21 @@ class PacketArrays:
         if rec is None:
             return None
         size = self.size
-        payload = rec.view(np.uint8).reshape(m, size)
-        nonzero = payload != 0
-        # MAVLink 2 trims trailing zero bytes, keeping at least one
-        plen = np.where(nonzero.any(axis=1), size - np.argmax(nonzero[:, ::-1], axis=1), 1)
-        width = HEADER_BYTES + size + CRC_BYTES + 1
-        buf = np.zeros((m, width), dtype=np.uint8)
-        buf[:, 0] = common.PROTOCOL_MARKER_V2
-        buf[:, 1] = plen
-        buf[:, 4] = np.asarray(seq, dtype=np.int64)
-        buf[:, 5] = np.asarray(system_id, dtype=np.int64)
-        buf[:, 6] = component_id
-        buf[:, 7:10] = np.frombuffer(self._msg_id_bytes, dtype=np.uint8)
-        buf[:, HEADER_BYTES : HEADER_BYTES + size] = payload
-        ends = HEADER_BYTES + plen  # the CRC covers header[1:], the payload and crc_extra
-        buf[np.arange(m), ends] = self.crc_extra
-        blob = buf.tobytes()
+        out = np.empty((m, HEADER_BYTES + size + CRC_BYTES), dtype=np.uint8)
+        lengths = np.empty(m, dtype=np.int64)
+        frame_packets(
+            rec.view(np.uint8).reshape(m, size),
+            np.asarray(seq, dtype=np.int64),
+            np.asarray(system_id, dtype=np.int64),
+            component_id,
+            self.msg_id,
+            self.crc_extra,
+            out,
+            lengths,
+        )
+        blob, width = out.tobytes(), out.shape[1]
         starts = range(0, m * width, width)
-        stops = (ends + np.arange(0, m * width, width)).tolist()
-        return [
-            blob[a:b] + _crc(blob[a + 1 : b + 1]).to_bytes(2, "little")
-            for a, b in zip(starts, stops, strict=True)
-        ]
+        return [blob[a : a + n] for a, n in zip(starts, lengths.tolist(), strict=True)]
 
     def unpack(self, packets: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray] | None:
         """Payloads and system ids of plain packets of this type, or None if some packet is not.
@@ -229,20 +216,20 @@ class PacketArrays:
         payloads : ndarray, structured :attr:`dtype`, shape (M,)
         system_id : ndarray of int64, shape (M,)
         """
-        overhead = HEADER_BYTES + CRC_BYTES
-        extra = bytes((self.crc_extra,))
-        size, msg_id = self.size, self._msg_id_bytes
-        chunks = []
-        sysids = []
-        for p in packets:
-            n = len(p)
-            if n < overhead or p[0] != common.PROTOCOL_MARKER_V2 or p[2] != 0:
-                return None
-            if p[1] != n - overhead or p[7:10] != msg_id:
-                return None
-            if _crc(p[1:-2] + extra) != p[-2] | p[-1] << 8:
-                return None
-            chunks.append(p[HEADER_BYTES:-2].ljust(size, b"\0")[:size])
-            sysids.append(p[5])
-        payloads = np.frombuffer(b"".join(chunks), dtype=self.dtype)
-        return payloads, np.array(sysids, dtype=np.int64)
+        m = len(packets)
+        lengths = np.array([len(p) for p in packets], dtype=np.int64)
+        starts = np.zeros(m, dtype=np.int64)
+        np.cumsum(lengths[:-1], out=starts[1:])
+        blob = np.frombuffer(b"".join(packets), dtype=np.uint8)
+        payloads = np.empty(m, dtype=self.dtype)
+        sysids = np.empty(m, dtype=np.int64)
+        ok = read_packets(
+            blob,
+            starts,
+            lengths,
+            self.msg_id,
+            self.crc_extra,
+            payloads.view(np.uint8).reshape(m, self.size),
+            sysids,
+        )
+        return (payloads, sysids) if ok else None
