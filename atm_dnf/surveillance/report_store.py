@@ -34,6 +34,7 @@ from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
 from atm_dnf.surveillance.codec import StateUpdate
 from atm_dnf.surveillance.fields import icao_address
 from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
+from atm_dnf.surveillance.track_kernel import store_fleet_arrays
 
 # Rejection reasons decided by the store
 OWN_ID = "own_system_id"
@@ -223,27 +224,23 @@ class ReportStore:
             ``[m, r]``: receiver r stores datagram m (never the sender itself;
             each (receiver, slot) at most once).
         """
-        m, r = np.nonzero(to)
-        if m.size == 0:
-            return
-        k = slots[m]
-        t_p = fleet.t_position_s[m]
-        newer = t_p >= self.t_position_s[r, k]
-        if newer.any():
-            self.version += 1
-            rr, kk, mm = r[newer], k[newer], m[newer]
-            self.has_position[rr, kk] = True
-            self.t_position_s[rr, kk] = t_p[newer]
-            self.position_m[rr, kk] = fleet.position_m[mm]
-            self.velocity_mps[rr, kk] = fleet.velocity_mps[mm]
-        t_a = fleet.t_attitude_s[m]
-        newer = t_a >= self.t_attitude_s[r, k]
-        if newer.any():
-            self.version += 1
-            rr, kk, mm = r[newer], k[newer], m[newer]
-            self.has_attitude[rr, kk] = True
-            self.t_attitude_s[rr, kk] = t_a[newer]
-            self.attitude_rad[rr, kk] = fleet.attitude_rad[mm]
+        stored_position, stored_attitude = store_fleet_arrays(
+            np.asarray(slots, dtype=np.int64),
+            np.ascontiguousarray(to, dtype=bool),
+            fleet.t_position_s,
+            fleet.position_m,
+            fleet.velocity_mps,
+            fleet.t_attitude_s,
+            fleet.attitude_rad,
+            self.has_position,
+            self.t_position_s,
+            self.position_m,
+            self.velocity_mps,
+            self.has_attitude,
+            self.t_attitude_s,
+            self.attitude_rad,
+        )
+        self.version += int(stored_position) + int(stored_attitude)
 
     def fleet_slot(self, system_id: int) -> int | None:
         """Slot of a fleet system id (None if not in the fleet)."""

@@ -1,7 +1,11 @@
-"""The per-planner-tick part of the track rows, as one compiled pass.
+"""The report store's compiled passes: the track rows of a planner tick, a fleet delivery.
 
 Where it sits: :meth:`atm_dnf.surveillance.receiver.Receiver.track_rows` calls
-:func:`track_arrays` at every planner tick. Between two deliveries the stored
+:func:`track_arrays` at every planner tick, and
+:meth:`~atm_dnf.surveillance.report_store.ReportStore.apply_fleet_arrays` calls
+:func:`store_fleet_arrays` for every plain fleet broadcast instant that arrives
+(a loop over the (datagram, receiver) pairs instead of some twenty numpy calls
+on gathered indices: the same stores). Between two deliveries the stored
 reports do not change, but the tracks built from them still do: their ages
 grow with t, a track expires when its age passes ``max_age_s``, and a
 dead-reckoned position moves with t. This kernel computes exactly those
@@ -98,3 +102,69 @@ def track_arrays(
                     position_out[r, s, c] = position_m[r, s, c]
         samples[r] += count
     return expired
+
+
+@njit(cache=True)
+def store_fleet_arrays(
+    slots: np.ndarray,
+    to: BoolArray,
+    t_position_new: FloatArray,
+    position_new: FloatArray,
+    velocity_new: FloatArray,
+    t_attitude_new: FloatArray,
+    attitude_new: FloatArray,
+    has_position: BoolArray,
+    t_position_s: FloatArray,
+    position_m: FloatArray,
+    velocity_mps: FloatArray,
+    has_attitude: BoolArray,
+    t_attitude_s: FloatArray,
+    attitude_rad: FloatArray,
+) -> tuple[bool, bool]:
+    """Store M decoded datagrams at the receivers that get them, where not older.
+
+    The loop form of :meth:`~atm_dnf.surveillance.report_store.ReportStore.apply_fleet_arrays`
+    (each (receiver, slot) at most once, so the order of the stores is irrelevant).
+
+    Parameters
+    ----------
+    slots : ndarray of int64, shape (M,)
+        Fleet slot of each datagram's sender.
+    to : ndarray of bool, shape (M, R)
+        ``[m, r]``: receiver r stores datagram m.
+    t_position_new, t_attitude_new : ndarray, shape (M,)
+        Measurement times of the datagrams' position and attitude [s].
+    position_new, velocity_new, attitude_new : ndarray, shape (M, 3)
+        What they say: NED position [m], velocity [m/s], (bank, elevation, azimuth) [rad].
+    has_position, t_position_s, position_m, velocity_mps : ndarray, shapes (R, S), (R, S, 3)
+        The store's position reports (updated in place).
+    has_attitude, t_attitude_s, attitude_rad : ndarray, shapes (R, S), (R, S, 3)
+        The store's attitude reports (updated in place).
+
+    Returns
+    -------
+    (bool, bool)
+        Some position report was stored; some attitude report was stored.
+    """
+    stored_position = False
+    stored_attitude = False
+    n_datagrams, n_rx = to.shape
+    for m in range(n_datagrams):
+        k = slots[m]
+        for r in range(n_rx):
+            if not to[m, r]:
+                continue
+            if t_position_new[m] >= t_position_s[r, k]:
+                stored_position = True
+                has_position[r, k] = True
+                t_position_s[r, k] = t_position_new[m]
+                for c in range(3):
+                    position_m[r, k, c] = position_new[m, c]
+                    velocity_mps[r, k, c] = velocity_new[m, c]
+            if t_attitude_new[m] >= t_attitude_s[r, k]:
+                stored_attitude = True
+                has_attitude[r, k] = True
+                t_attitude_s[r, k] = t_attitude_new[m]
+                for c in range(3):
+                    attitude_rad[r, k, c] = attitude_new[m, c]
+    return stored_position, stored_attitude
