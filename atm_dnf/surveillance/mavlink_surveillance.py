@@ -275,7 +275,8 @@ class MavlinkSurveillance(Surveillance):
         self._events: list[SurveillanceEvent] = []
         self._counters = _Counters()
         self.traffic = TrafficLog(self.epoch_unix_s, self.traffic_sink)
-        self._listening = np.ones(n, dtype=bool)
+        self._active_seen: BoolArray = np.ones(n, dtype=bool)  # truth.active, last update
+        self._listening_now: BoolArray | None = None
         self._last_tick: int | None = None
         self._spoof_seen: set[tuple[int, int]] = set()
         self._saturation_seen: set[int] = set()
@@ -292,7 +293,7 @@ class MavlinkSurveillance(Surveillance):
         """Broadcast if due at physics tick ``tick`` and deliver what has arrived by ``t_s``."""
         if tick != self._last_tick:
             self._last_tick = tick
-            self._listening = truth.active.copy()
+            self._active_seen, self._listening_now = truth.active, None  # copied when used
             if tick % self._heartbeat_every == 0:
                 self.traffic.record(
                     t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist())
@@ -302,7 +303,17 @@ class MavlinkSurveillance(Surveillance):
             for k, intruder in enumerate(self.intruders):
                 if intruder.due(tick, t_s):
                     self._transmit_intruder(k, intruder, t_s, truth)
-        self._deliver_until(t_s)
+        q = self._queue
+        if q and q[0][0] <= t_s + ARRIVAL_EPS_S:  # most ticks: nothing has arrived
+            self._deliver_until(t_s)
+
+    @property
+    def _listening(self) -> BoolArray:
+        """Aircraft listening now, shape (N,): the active mask of the last :meth:`update`
+        (copied on its first use at a tick; most ticks never use it)."""
+        if self._listening_now is None:
+            self._listening_now = self._active_seen.copy()
+        return self._listening_now
 
     def tracks(self, t_s: float) -> TrackTable:
         """Track table at ``t_s`` [s], shape (N, N + G): dead-reckoned if configured."""

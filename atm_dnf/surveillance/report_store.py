@@ -301,10 +301,10 @@ class ReportStore:
         if self._derived is not None and self._derived[0] == self.version:
             return self._derived[1], self._derived[2], self._derived[3]
         v = self.velocity_mps
-        speed = np.linalg.norm(v, axis=-1)
+        speed = np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's own operations
         att = self.attitude_rad
         fwd = forward_unit_vector(att[..., 1], att[..., 2])
-        backwards = self.has_attitude & (speed > 0.0) & (np.sum(fwd * v, axis=-1) < 0.0)
+        backwards = self.has_attitude & (speed > 0.0) & (np.add.reduce(fwd * v, axis=-1) < 0.0)
         d = np.where(backwards[..., None], -v, v)
         elevation = np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1]))
         azimuth = np.arctan2(d[..., 1], d[..., 0])
@@ -312,11 +312,10 @@ class ReportStore:
         elevation = np.where(still, np.where(self.has_attitude, att[..., 1], 0.0), elevation)
         azimuth = np.where(still, np.where(self.has_attitude, att[..., 2], 0.0), azimuth)
         bank = np.where(self.has_attitude, att[..., 0], 0.0)
-        orientation = np.stack([bank, elevation, azimuth], axis=-1)
+        orientation = np.empty(v.shape)
+        orientation[..., 0], orientation[..., 1], orientation[..., 2] = bank, elevation, azimuth
         signed_speed = np.where(backwards, -speed, speed)
-        velocity = signed_speed[..., None] * forward_unit_vector(
-            orientation[..., 1], orientation[..., 2]
-        )
+        velocity = signed_speed[..., None] * forward_unit_vector(elevation, azimuth)
         for shared in (orientation, signed_speed, velocity):  # every table of this version
             shared.flags.writeable = False
         self._derived = (self.version, orientation, signed_speed, velocity)
