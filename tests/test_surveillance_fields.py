@@ -137,3 +137,14 @@ def _singles_and_rows(x):
         ]
     )
     return singles, rows
+
+
+def test_scalar_time_boot_ms_equals_the_array_one():
+    """The encoder's scalar time_boot_ms equals s_to_ms_u32, halves (to even) and the
+    uint32 wrap included."""
+    rng = np.random.default_rng(22)
+    times = np.concatenate(
+        [rng.uniform(0.0, 5e6, 2000), np.arange(0, 20) * 0.0005, [2**32 / 1e3, 4294967.2955]]
+    )
+    for t in times.tolist():
+        assert f.s_to_ms_u32_scalar(t) == int(f.s_to_ms_u32(t))

@@ -364,7 +364,7 @@ class Broadcaster:
         )
         lat_q, lon_q, alt_q = quantised[:3]
         att = np.asarray(attitude_rad, dtype=float)
-        t_ms = int(fields.s_to_ms_u32(t_s))
+        t_ms = fields.s_to_ms_u32_scalar(t_s)
         ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
         sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
         rows = np.asarray(index, dtype=np.int64)

@@ -232,6 +232,12 @@ def s_to_ms_u32(t_s: ArrayLike) -> IntArray:
     return np.mod(ms, UINT32_MOD)
 
 
+def s_to_ms_u32_scalar(t_s: float) -> int:
+    """:func:`s_to_ms_u32` of one time, in Python arithmetic (the same value: ``round``
+    rounds half to even as ``np.rint`` does)."""
+    return round(float(t_s) * MS_PER_S) % UINT32_MOD
+
+
 def ms_to_s(value: ArrayLike) -> FloatArray:
     """``time_boot_ms`` field -> seconds."""
     return np.asarray(value, dtype=float) / MS_PER_S

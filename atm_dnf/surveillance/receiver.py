@@ -206,6 +206,7 @@ class Receiver:
         self.track_age_sum_s = np.zeros(r)  # [s] sum of valid track ages at the planner ticks
         self.track_age_samples = np.zeros(r, dtype=np.int64)
         self._prev_valid = np.zeros((r, store.n_slots), dtype=bool)
+        self._fleet_slots: dict[bytes, np.ndarray] = {}  # fleet slots of the last senders
 
     # --- 1. decode --------------------------------------------------------------------
 
@@ -264,7 +265,11 @@ class Receiver:
             ``[m, r]``: receiver r gets datagram m (never its own).
         """
         self.delivered += FleetBroadcast.REPORTS_PER_DATAGRAM * to.sum(axis=0)
-        slots = np.array([self.store.fleet_slot(s) for s in fleet.system_id.tolist()])
+        key = fleet.system_id.tobytes()
+        slots = self._fleet_slots.get(key)
+        if slots is None:  # the same senders at most broadcasts: their slots are kept
+            slots = np.array([self.store.fleet_slot(s) for s in fleet.system_id.tolist()])
+            self._fleet_slots = {key: slots}
         self.store.apply_fleet_arrays(slots, fleet, to)
 
     def decode_bytes(self, data: bytes) -> Decoded:

@@ -51,9 +51,8 @@ class TrafficLog:
     def record(self, t_s: float, packets: Sequence[bytes]) -> None:
         """Append ``packets`` transmitted at ``t_s`` [s] (and hand them to the sink)."""
         stamp = _STAMP.pack(round((self.epoch_unix_s + t_s) * US_PER_S))
-        for packet in packets:
-            self._data += stamp
-            self._data += packet
+        if packets:  # [stamp][packet] per packet
+            self._data += stamp + stamp.join(packets)
         if self.sink is not None:
             self.sink.send(t_s, packets)
 
