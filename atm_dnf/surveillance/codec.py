@@ -280,8 +280,10 @@ class Broadcaster:
             SecureMAVLink(ident.system_id, COMPONENT_ID, key=key, sign_outgoing=key is not None)
             for ident in self.identities
         ]
-        # per transmitter: (t_s, (bank, elevation, azimuth)) of its previous broadcast
-        self._previous_attitude: dict[int, tuple[float, tuple[float, float, float]]] = {}
+        # per transmitter: time [s] (NaN: none yet) and (bank, elevation, azimuth) [rad] of
+        # its previous broadcast
+        self._previous_t_s = np.full(len(self.identities), np.nan)
+        self._previous_attitude = np.zeros((len(self.identities), 3))
         # unsigned packets are packed as arrays (the same bytes); False: every packet through
         # pymavlink's message objects (the reference; signed packets always are)
         self.packs_as_arrays = key is None
@@ -299,13 +301,15 @@ class Broadcaster:
         broadcast (or a repeated time). Records this broadcast for the next one.
         """
         now = (float(attitude[0]), float(attitude[1]), float(attitude[2]))
-        previous = self._previous_attitude.get(k)
-        self._previous_attitude[k] = (t_s, now)
-        if previous is None or t_s <= previous[0]:
+        t_previous = float(self._previous_t_s[k])
+        previous = self._previous_attitude[k].tolist()
+        self._previous_t_s[k] = t_s
+        self._previous_attitude[k] = now
+        if math.isnan(t_previous) or t_s <= t_previous:
             return (0.0, 0.0, 0.0)
-        dt = t_s - previous[0]
+        dt = t_s - t_previous
         return tuple(
-            math.remainder(a - b, 2.0 * math.pi) / dt for a, b in zip(now, previous[1], strict=True)
+            math.remainder(a - b, 2.0 * math.pi) / dt for a, b in zip(now, previous, strict=True)
         )
 
     def encode(
@@ -403,16 +407,17 @@ class Broadcaster:
                 "vz": vz_q.value,
                 "hdg": fields.azimuth_to_cdeg(att[:, 2]),
             }
-        angles = att.tolist()
         if body_rates_radps is None:
-            rates = [self.attitude_rates(k, t_s, a) for k, a in zip(index, angles, strict=True)]
+            r = np.array(
+                [self.attitude_rates(k, t_s, a) for k, a in zip(index, att.tolist(), strict=True)],
+                dtype=float,
+            ).reshape(m, 3)
         else:
-            rates = np.asarray(body_rates_radps, dtype=float).tolist()
-            for k, a in zip(index, angles, strict=True):
-                self._previous_attitude[k] = (t_s, (a[0], a[1], a[2]))
+            r = np.asarray(body_rates_radps, dtype=float).reshape(m, 3)
+            self._previous_t_s[rows] = t_s
+            self._previous_attitude[rows] = att
         attitude_columns = {"time_boot_ms": t_ms, "roll": att[:, 0], "pitch": att[:, 1]}
         attitude_columns["yaw"] = att[:, 2]
-        r = np.asarray(rates, dtype=float).reshape(m, 3)
         attitude_columns.update(rollspeed=r[:, 0], pitchspeed=r[:, 1], yawspeed=r[:, 2])
         saturated = sat.tolist()
         if self.packs_as_arrays:
@@ -425,6 +430,7 @@ class Broadcaster:
         # pymavlink's message objects, one per packet (signed, or values it must refuse)
         position_msg = common.MAVLink_adsb_vehicle_message if adsb else _GPI_MSG
         out: list[Datagram] = []
+        angles, rates = att.tolist(), r.tolist()
         for row, k in enumerate(index):
             link = self._links[k]
             if link.signing.sign_outgoing:
@@ -598,15 +604,16 @@ def position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) ->
         GLOBAL_POSITION_INT ``lat, lon, alt, hdg, vx, vy, vz, time_boot_ms``.
     """
     n_a, n_g = len(a), len(g)
-    lat = np.concatenate([a[:, 0], g[:, 0]])
-    lon = np.concatenate([a[:, 1], g[:, 1]])
-    alt = np.concatenate([a[:, 2], g[:, 2]])
+    # one message type only (a fleet broadcast instant): its columns, without joining
+    both = a if n_g == 0 else g if n_a == 0 else np.concatenate([a[:, :3], g[:, :3]])
+    lat, lon, alt = both[:, 0], both[:, 1], both[:, 2]
     flags = a[:, 6]
     ok_a = ((flags & _NEED_POSITION) == _NEED_POSITION) & (
         ((flags & common.ADSB_FLAGS_VALID_HEADING) == 0) | fields.cdeg_valid(a[:, 3])
     )
     ok_g = (g[:, 3] == fields.UINT16_MAX) | fields.cdeg_valid(g[:, 3])
-    ok = np.concatenate([ok_a, ok_g]) & fields.dege7_valid(lat, lon)
+    ok_type = ok_a if n_g == 0 else ok_g if n_a == 0 else np.concatenate([ok_a, ok_g])
+    ok = ok_type & fields.dege7_valid(lat, lon)
     ned = frame.geodetic_to_ned(
         fields.dege7_to_deg(lat), fields.dege7_to_deg(lon), fields.mm_to_m(alt)
     )
