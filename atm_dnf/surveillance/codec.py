@@ -282,8 +282,8 @@ class Broadcaster:
         ]
         # per transmitter: time [s] (NaN: none yet) and (bank, elevation, azimuth) [rad] of
         # its previous broadcast
-        self._previous_t_s = np.full(len(self.identities), np.nan)
-        self._previous_attitude = np.zeros((len(self.identities), 3))
+        self._previous_t_s = [math.nan] * len(self.identities)
+        self._previous_attitude = [(0.0, 0.0, 0.0)] * len(self.identities)
         # unsigned packets are packed as arrays (the same bytes); False: every packet through
         # pymavlink's message objects (the reference; signed packets always are)
         self.packs_as_arrays = key is None
@@ -301,8 +301,7 @@ class Broadcaster:
         broadcast (or a repeated time). Records this broadcast for the next one.
         """
         now = (float(attitude[0]), float(attitude[1]), float(attitude[2]))
-        t_previous = float(self._previous_t_s[k])
-        previous = self._previous_attitude[k].tolist()
+        t_previous, previous = self._previous_t_s[k], self._previous_attitude[k]
         self._previous_t_s[k] = t_s
         self._previous_attitude[k] = now
         if math.isnan(t_previous) or t_s <= t_previous:
@@ -414,8 +413,9 @@ class Broadcaster:
             ).reshape(m, 3)
         else:
             r = np.asarray(body_rates_radps, dtype=float).reshape(m, 3)
-            self._previous_t_s[rows] = t_s
-            self._previous_attitude[rows] = att
+            t_prev, att_prev = self._previous_t_s, self._previous_attitude
+            for k, a in zip(index, att.tolist(), strict=True):
+                t_prev[k], att_prev[k] = t_s, (a[0], a[1], a[2])
         attitude_columns = {"time_boot_ms": t_ms, "roll": att[:, 0], "pitch": att[:, 1]}
         attitude_columns["yaw"] = att[:, 2]
         attitude_columns.update(rollspeed=r[:, 0], pitchspeed=r[:, 1], yawspeed=r[:, 2])
@@ -431,6 +431,13 @@ class Broadcaster:
         position_msg = common.MAVLink_adsb_vehicle_message if adsb else _GPI_MSG
         out: list[Datagram] = []
         angles, rates = att.tolist(), r.tolist()
+        # the constructor's arguments of every row (plain Python values: numpy's pack slowly)
+        by_name = {
+            n: c.tolist() if isinstance(c, np.ndarray) else [c] * m for n, c in columns.items()
+        }
+        if adsb:
+            by_name["callsign"] = [self.identities[k].callsign for k in index]
+        position_args = list(zip(*(by_name[n] for n in position_msg.fieldnames), strict=True))
         for row, k in enumerate(index):
             link = self._links[k]
             if link.signing.sign_outgoing:
@@ -438,7 +445,7 @@ class Broadcaster:
             roll, pitch, yaw = angles[row]
             p, q, r_ = rates[row]
             att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, p, q, r_)
-            pos_msg = position_msg(**{name: _row_value(c, row) for name, c in columns.items()})
+            pos_msg = position_msg(*position_args[row])
             out.append(
                 Datagram(
                     self.identities[k].system_id,
@@ -468,13 +475,6 @@ class Broadcaster:
 
 
 _GPI_MSG = common.MAVLink_global_position_int_message
-
-
-def _row_value(column: Any, row: int) -> Any:
-    """The Python value of one row of a column (a scalar column is every row's value)."""
-    if isinstance(column, np.ndarray):
-        return column[row].item()
-    return column
 
 
 @dataclass(frozen=True)
