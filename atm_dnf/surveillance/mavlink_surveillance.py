@@ -413,13 +413,15 @@ class MavlinkSurveillance(Surveillance):
             return
         batch: list[tuple[np.ndarray, int, StateUpdate]] = []
         senders: set[int] = set()
+        now = self._listening
+        listening_now = now.tolist()
         while q and q[0][0] <= t_s + ARRIVAL_EPS_S:
             _, _, receivers, tx = heapq.heappop(q)
             if isinstance(tx, _FleetCopies):
                 self._flush(batch, senders)
-                self.receiver.receive_fleet(tx.fleet, tx.to & self._listening[None, :])
+                self.receiver.receive_fleet(tx.fleet, tx.to & now[None, :])
                 continue
-            listening = [r for r in receivers if self._listening[r]]
+            listening = [r for r in receivers if listening_now[r]]
             if not listening:
                 continue
             k = self.store.fleet_slot(tx.datagram.system_id)
