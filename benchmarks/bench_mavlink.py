@@ -15,7 +15,8 @@
    (other processes on the machine move absolute timings by tens of percent;
    the load average at the start and the end is printed and in the JSON).
 2. **Codec throughput** [messages/s], unsigned and signed: encode (state ->
-   ATTITUDE + ADSB_VEHICLE bytes, 16 aircraft per call), decode (packets ->
+   ATTITUDE + ADSB_VEHICLE bytes, 16 aircraft per call; unsigned packets are packed
+   as arrays, signed ones by pymavlink), decode (packets ->
    verified messages -> NED reports; also through pymavlink's byte-stream
    parser, the path of raw datagrams, and the fleet path that decodes one
    broadcast instant into arrays), and a whole broadcast instant (encode,
