@@ -59,6 +59,7 @@ from pymavlink.dialects.v20 import common
 from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame, geodetic_to_ecef
 from atm_dnf.state import FloatArray
 from atm_dnf.surveillance import fields
+from atm_dnf.surveillance.packet_arrays import PacketArrays
 from atm_dnf.surveillance.signing import (
     DEFAULT_EPOCH_UNIX_S,
     MALFORMED,
@@ -279,8 +280,19 @@ class Broadcaster:
             SecureMAVLink(ident.system_id, COMPONENT_ID, key=key, sign_outgoing=key is not None)
             for ident in self.identities
         ]
-        # per transmitter: (t_s, (bank, elevation, azimuth)) of its previous broadcast
-        self._previous_attitude: dict[int, tuple[float, tuple[float, float, float]]] = {}
+        # per transmitter: time [s] (NaN: none yet) and (bank, elevation, azimuth) [rad] of
+        # its previous broadcast
+        self._previous_t_s = [math.nan] * len(self.identities)
+        self._previous_attitude = [(0.0, 0.0, 0.0)] * len(self.identities)
+        # unsigned packets are packed as arrays (the same bytes); False: every packet through
+        # pymavlink's message objects (the reference; signed packets always are)
+        self.packs_as_arrays = key is None
+        self._icao = np.array([ident.icao for ident in self.identities], dtype=np.int64)
+        self._callsigns = np.array([ident.callsign for ident in self.identities], dtype="S9")
+        self._attitude_arrays = PacketArrays(common.MAVLink_attitude_message)
+        self._position_arrays = PacketArrays(
+            common.MAVLink_adsb_vehicle_message if message == ADSB_VEHICLE else _GPI_MSG
+        )
 
     def attitude_rates(self, k: int, t_s: float, attitude: Sequence[float]) -> tuple[float, ...]:
         """Rates of transmitter ``k``'s angles since its previous broadcast [rad/s], shape (3,).
@@ -289,13 +301,14 @@ class Broadcaster:
         broadcast (or a repeated time). Records this broadcast for the next one.
         """
         now = (float(attitude[0]), float(attitude[1]), float(attitude[2]))
-        previous = self._previous_attitude.get(k)
-        self._previous_attitude[k] = (t_s, now)
-        if previous is None or t_s <= previous[0]:
+        t_previous, previous = self._previous_t_s[k], self._previous_attitude[k]
+        self._previous_t_s[k] = t_s
+        self._previous_attitude[k] = now
+        if math.isnan(t_previous) or t_s <= t_previous:
             return (0.0, 0.0, 0.0)
-        dt = t_s - previous[0]
+        dt = t_s - t_previous
         return tuple(
-            math.remainder(a - b, 2.0 * math.pi) / dt for a, b in zip(now, previous[1], strict=True)
+            math.remainder(a - b, 2.0 * math.pi) / dt for a, b in zip(now, previous, strict=True)
         )
 
     def encode(
@@ -332,93 +345,136 @@ class Broadcaster:
             return []
         pos = np.asarray(position_m, dtype=float)
         lat, lon, alt = ned_to_geodetic(self.frame, pos, self._to_ned)
-        lat_q = fields.lat_to_dege7(lat)
-        lon_q = fields.lon_to_dege7(lon)
-        alt_q = fields.m_to_mm(alt)
         v = np.asarray(velocity_mps, dtype=float)
+        adsb = self.message == ADSB_VEHICLE
+        ground_speed = np.hypot(v[:, 0], v[:, 1])  # [m/s] ADSB_VEHICLE's hor_velocity
+        # every saturating field in one quantisation (the fields' quantisers, element by element)
+        quantised = fields.saturate_rows(
+            [
+                (fields.lat_scaled(lat), fields.LAT_RANGE),
+                (fields.lon_scaled(lon), fields.LON_RANGE),
+                (fields.mm_scaled(alt), fields.MM_RANGE),
+            ]
+            + (
+                [
+                    (fields.cmps_scaled(ground_speed), fields.CMPS_U16_RANGE),
+                    (fields.cmps_scaled(-v[:, 2]), fields.CMPS_I16_RANGE),  # ver_velocity: UP
+                ]
+                if adsb
+                else [(fields.cmps_scaled(v[:, c]), fields.CMPS_I16_RANGE) for c in range(3)]
+                + [(fields.mm_scaled(-pos[:, 2]), fields.MM_RANGE)]  # relative_alt
+            )
+        )
+        lat_q, lon_q, alt_q = quantised[:3]
         att = np.asarray(attitude_rad, dtype=float)
-        t_ms = int(fields.s_to_ms_u32(t_s))
+        t_ms = fields.s_to_ms_u32_scalar(t_s)
         ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
         sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
-        if self.message == ADSB_VEHICLE:
-            ground_speed = np.hypot(v[:, 0], v[:, 1])
-            hor_q = fields.speed_to_cmps_u16(ground_speed)
-            ver_q = fields.adsb_ver_velocity(v[:, 2])
+        rows = np.asarray(index, dtype=np.int64)
+        # every field of the position message by name (pymavlink's), one value or one per row
+        columns: dict[str, Any]
+        if adsb:
+            hor_q, ver_q = quantised[3:]
             course = np.where(ground_speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
-            hdg = fields.azimuth_to_cdeg(course)
             sat = sat | hor_q.saturated | ver_q.saturated
-            # the fields of each row in the order of MAVLink_adsb_vehicle_message's
-            # arguments after ICAO_address (plain Python ints: numpy scalars pack slowly)
-            position_rows = zip(
-                lat_q.value.tolist(),
-                lon_q.value.tolist(),
-                alt_q.value.tolist(),
-                hdg.tolist(),
-                hor_q.value.tolist(),
-                ver_q.value.tolist(),
-                strict=True,
-            )
+            columns = {
+                "ICAO_address": self._icao[rows],
+                "lat": lat_q.value,
+                "lon": lon_q.value,
+                "altitude_type": common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+                "altitude": alt_q.value,
+                "heading": fields.azimuth_to_cdeg(course),
+                "hor_velocity": hor_q.value,
+                "ver_velocity": ver_q.value,
+                "callsign": self._callsigns[rows],
+                "emitter_type": common.ADSB_EMITTER_TYPE_UAV,
+                "tslc": 0,
+                "flags": ADSB_FLAGS,
+                "squawk": 0,
+            }
         else:
-            vel_q = fields.velocity_to_cmps_i16(v)
-            rel_q = fields.m_to_mm(-pos[:, 2])
-            hdg = fields.azimuth_to_cdeg(att[:, 2])
-            sat = sat | np.any(vel_q.saturated, axis=1) | rel_q.saturated
-            position_rows = zip(
-                lat_q.value.tolist(),
-                lon_q.value.tolist(),
-                alt_q.value.tolist(),
-                rel_q.value.tolist(),
-                *vel_q.value.T.tolist(),
-                hdg.tolist(),
-                strict=True,
-            )
-        adsb = self.message == ADSB_VEHICLE
-        attitude_msg = common.MAVLink_attitude_message
-        adsb_msg = common.MAVLink_adsb_vehicle_message
-        gpi_msg = common.MAVLink_global_position_int_message
-        given_rates = (
-            [None] * m
-            if body_rates_radps is None
-            else np.asarray(body_rates_radps, dtype=float).tolist()
-        )
+            vx_q, vy_q, vz_q, rel_q = quantised[3:]
+            sat = sat | vx_q.saturated | vy_q.saturated | vz_q.saturated | rel_q.saturated
+            columns = {
+                "time_boot_ms": t_ms,
+                "lat": lat_q.value,
+                "lon": lon_q.value,
+                "alt": alt_q.value,
+                "relative_alt": rel_q.value,
+                "vx": vx_q.value,
+                "vy": vy_q.value,
+                "vz": vz_q.value,
+                "hdg": fields.azimuth_to_cdeg(att[:, 2]),
+            }
+        if body_rates_radps is None:
+            r = np.array(
+                [self.attitude_rates(k, t_s, a) for k, a in zip(index, att.tolist(), strict=True)],
+                dtype=float,
+            ).reshape(m, 3)
+        else:
+            r = np.asarray(body_rates_radps, dtype=float).reshape(m, 3)
+            t_prev, att_prev = self._previous_t_s, self._previous_attitude
+            for k, a in zip(index, att.tolist(), strict=True):
+                t_prev[k], att_prev[k] = t_s, (a[0], a[1], a[2])
+        attitude_columns = {"time_boot_ms": t_ms, "roll": att[:, 0], "pitch": att[:, 1]}
+        attitude_columns["yaw"] = att[:, 2]
+        attitude_columns.update(rollspeed=r[:, 0], pitchspeed=r[:, 1], yawspeed=r[:, 2])
+        saturated = sat.tolist()
+        if self.packs_as_arrays:
+            packed = self._pack_arrays(index, attitude_columns, columns)
+            if packed is not None:
+                return [
+                    Datagram(self.identities[k].system_id, pair, flag)
+                    for k, pair, flag in zip(index, packed, saturated, strict=True)
+                ]
+        # pymavlink's message objects, one per packet (signed, or values it must refuse)
+        position_msg = common.MAVLink_adsb_vehicle_message if adsb else _GPI_MSG
         out: list[Datagram] = []
-        for k, angles, rates, fields_row, saturated in zip(
-            index, att.tolist(), given_rates, position_rows, sat.tolist(), strict=True
-        ):
+        angles, rates = att.tolist(), r.tolist()
+        # the constructor's arguments of every row (plain Python values: numpy's pack slowly)
+        by_name = {
+            n: c.tolist() if isinstance(c, np.ndarray) else [c] * m for n, c in columns.items()
+        }
+        if adsb:
+            by_name["callsign"] = [self.identities[k].callsign for k in index]
+        position_args = list(zip(*(by_name[n] for n in position_msg.fieldnames), strict=True))
+        for row, k in enumerate(index):
             link = self._links[k]
-            ident = self.identities[k]
             if link.signing.sign_outgoing:
                 link.signing.timestamp = max(link.signing.timestamp, ts)
-            roll, pitch, yaw = angles
-            if rates is None:
-                p, q, r = self.attitude_rates(k, t_s, angles)
-            else:
-                p, q, r = rates
-                self._previous_attitude[k] = (t_s, (roll, pitch, yaw))
-            att_msg = attitude_msg(t_ms, roll, pitch, yaw, p, q, r)
-            if adsb:
-                la, lo, al, hd, hor, ver = fields_row
-                pos_msg: Any = adsb_msg(
-                    ident.icao,
-                    la,
-                    lo,
-                    common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-                    al,
-                    hd,
-                    hor,
-                    ver,
-                    ident.callsign,
-                    common.ADSB_EMITTER_TYPE_UAV,
-                    0,
-                    ADSB_FLAGS,
-                    0,
-                )
-            else:
-                pos_msg = gpi_msg(t_ms, *fields_row)
+            roll, pitch, yaw = angles[row]
+            p, q, r_ = rates[row]
+            att_msg = common.MAVLink_attitude_message(t_ms, roll, pitch, yaw, p, q, r_)
+            pos_msg = position_msg(*position_args[row])
             out.append(
-                Datagram(ident.system_id, (link.pack(att_msg), link.pack(pos_msg)), saturated)
+                Datagram(
+                    self.identities[k].system_id,
+                    (link.pack(att_msg), link.pack(pos_msg)),
+                    saturated[row],
+                )
             )
         return out
+
+    def _pack_arrays(
+        self, index: Sequence[int], attitude: dict[str, Any], position: dict[str, Any]
+    ) -> list[tuple[bytes, bytes]] | None:
+        """(ATTITUDE, position) packets of every transmitter in ``index``, unsigned, packed as
+        arrays (:mod:`atm_dnf.surveillance.packet_arrays`: pymavlink's bytes); advances
+        each one's sequence number by 2. None (nothing advanced) if struct would refuse
+        a value."""
+        links = [self._links[k] for k in index]
+        seq = np.array([link.seq for link in links], dtype=np.int64)
+        sysid = [self.identities[k].system_id for k in index]
+        att = self._attitude_arrays.pack(attitude, seq.tolist(), sysid, COMPONENT_ID)
+        pos = self._position_arrays.pack(position, ((seq + 1) % 256).tolist(), sysid, COMPONENT_ID)
+        if att is None or pos is None:
+            return None
+        for link, s in zip(links, seq.tolist(), strict=True):
+            link.seq = (s + 2) % 256
+        return list(zip(att, pos, strict=True))
+
+
+_GPI_MSG = common.MAVLink_global_position_int_message
 
 
 @dataclass(frozen=True)
@@ -548,15 +604,16 @@ def position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) ->
         GLOBAL_POSITION_INT ``lat, lon, alt, hdg, vx, vy, vz, time_boot_ms``.
     """
     n_a, n_g = len(a), len(g)
-    lat = np.concatenate([a[:, 0], g[:, 0]])
-    lon = np.concatenate([a[:, 1], g[:, 1]])
-    alt = np.concatenate([a[:, 2], g[:, 2]])
+    # one message type only (a fleet broadcast instant): its columns, without joining
+    both = a if n_g == 0 else g if n_a == 0 else np.concatenate([a[:, :3], g[:, :3]])
+    lat, lon, alt = both[:, 0], both[:, 1], both[:, 2]
     flags = a[:, 6]
     ok_a = ((flags & _NEED_POSITION) == _NEED_POSITION) & (
         ((flags & common.ADSB_FLAGS_VALID_HEADING) == 0) | fields.cdeg_valid(a[:, 3])
     )
     ok_g = (g[:, 3] == fields.UINT16_MAX) | fields.cdeg_valid(g[:, 3])
-    ok = np.concatenate([ok_a, ok_g]) & fields.dege7_valid(lat, lon)
+    ok_type = ok_a if n_g == 0 else ok_g if n_a == 0 else np.concatenate([ok_a, ok_g])
+    ok = ok_type & fields.dege7_valid(lat, lon)
     ned = frame.geodetic_to_ned(
         fields.dege7_to_deg(lat), fields.dege7_to_deg(lon), fields.mm_to_m(alt)
     )

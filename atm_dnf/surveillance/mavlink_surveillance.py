@@ -22,7 +22,9 @@ One broadcast instant (every ``physics_hz / rate_hz`` ticks):
    reported as events: all in the Receiver).
 
 The common case, unsigned and without jitter (the defaults), takes one array
-path through steps 2-4: the whole broadcast instant is decoded into one
+path through steps 1-4: every sender's packets are packed at once as arrays
+(:mod:`~atm_dnf.surveillance.packet_arrays`, the bytes pymavlink packs), the
+whole broadcast instant is decoded into one
 :class:`~atm_dnf.surveillance.fleet_broadcast.FleetBroadcast` (pymavlink's tables read
 the payloads without building message objects), travels as one queue entry
 with its (sender, receiver) delivery mask, and is stored at every receiver in
@@ -273,7 +275,8 @@ class MavlinkSurveillance(Surveillance):
         self._events: list[SurveillanceEvent] = []
         self._counters = _Counters()
         self.traffic = TrafficLog(self.epoch_unix_s, self.traffic_sink)
-        self._listening = np.ones(n, dtype=bool)
+        self._active_seen: BoolArray = np.ones(n, dtype=bool)  # truth.active, last update
+        self._listening_now: BoolArray | None = None
         self._last_tick: int | None = None
         self._spoof_seen: set[tuple[int, int]] = set()
         self._saturation_seen: set[int] = set()
@@ -290,7 +293,7 @@ class MavlinkSurveillance(Surveillance):
         """Broadcast if due at physics tick ``tick`` and deliver what has arrived by ``t_s``."""
         if tick != self._last_tick:
             self._last_tick = tick
-            self._listening = truth.active.copy()
+            self._active_seen, self._listening_now = truth.active, None  # copied when used
             if tick % self._heartbeat_every == 0:
                 self.traffic.record(
                     t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist())
@@ -300,7 +303,17 @@ class MavlinkSurveillance(Surveillance):
             for k, intruder in enumerate(self.intruders):
                 if intruder.due(tick, t_s):
                     self._transmit_intruder(k, intruder, t_s, truth)
-        self._deliver_until(t_s)
+        q = self._queue
+        if q and q[0][0] <= t_s + ARRIVAL_EPS_S:  # most ticks: nothing has arrived
+            self._deliver_until(t_s)
+
+    @property
+    def _listening(self) -> BoolArray:
+        """Aircraft listening now, shape (N,): the active mask of the last :meth:`update`
+        (copied on its first use at a tick; most ticks never use it)."""
+        if self._listening_now is None:
+            self._listening_now = self._active_seen.copy()
+        return self._listening_now
 
     def tracks(self, t_s: float) -> TrackTable:
         """Track table at ``t_s`` [s], shape (N, N + G): dead-reckoned if configured."""
@@ -400,13 +413,15 @@ class MavlinkSurveillance(Surveillance):
             return
         batch: list[tuple[np.ndarray, int, StateUpdate]] = []
         senders: set[int] = set()
+        now = self._listening
+        listening_now = now.tolist()
         while q and q[0][0] <= t_s + ARRIVAL_EPS_S:
             _, _, receivers, tx = heapq.heappop(q)
             if isinstance(tx, _FleetCopies):
                 self._flush(batch, senders)
-                self.receiver.receive_fleet(tx.fleet, tx.to & self._listening[None, :])
+                self.receiver.receive_fleet(tx.fleet, tx.to & now[None, :])
                 continue
-            listening = [r for r in receivers if self._listening[r]]
+            listening = [r for r in receivers if listening_now[r]]
             if not listening:
                 continue
             k = self.store.fleet_slot(tx.datagram.system_id)

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -52,14 +52,10 @@ from atm_dnf.surveillance.codec import (
     interpret,
     merge_reports,
 )
-from atm_dnf.surveillance.fleet_broadcast import (
-    FleetBroadcast,
-    PlainPacket,
-    interpret_fleet,
-    unpack_plain,
-)
-from atm_dnf.surveillance.report_store import ReportStore
+from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast, unpack_fleet
+from atm_dnf.surveillance.report_store import AGE_EPS_S, ReportStore
 from atm_dnf.surveillance.signing import REPLAY, Rejection, ReplayGuard, SecureMAVLink
+from atm_dnf.surveillance.track_kernel import track_arrays
 from atm_dnf.surveillance.tracks import TrackTable
 
 EventSink = Callable[[float, int, str, str], None]  # (t_s, receiver, kind, detail)
@@ -117,6 +113,9 @@ class TrackRows:
     position_m, orientation_rad : ndarray, shape (R, S, 3)
     speed_mps, age_s : ndarray, shape (R, S)
     valid : ndarray of bool, shape (R, S)
+    velocity_mps : ndarray, shape (R, S, 3), or None
+        ``speed * J(elevation, azimuth)`` of every track [m/s] (the store's cached
+        values), None to have it computed when needed.
     """
 
     position_m: FloatArray
@@ -124,6 +123,7 @@ class TrackRows:
     speed_mps: FloatArray
     age_s: FloatArray
     valid: BoolArray
+    velocity_mps: FloatArray | None = None
 
     def table(self, radius_m: FloatArray, columns: Any = slice(None)) -> TrackTable:
         """These rows as the planner's TrackTable, keeping the sender slots ``columns``.
@@ -136,6 +136,16 @@ class TrackRows:
             The sender slots kept (all by default).
         """
         c = columns
+        if isinstance(c, slice) and c == slice(None):  # every slot: the arrays themselves
+            return TrackTable(
+                self.position_m,
+                self.orientation_rad,
+                self.speed_mps,
+                radius_m,
+                self.age_s,
+                self.valid,
+                self.velocity_mps,
+            )
         return TrackTable(
             self.position_m[:, c],
             self.orientation_rad[:, c],
@@ -143,6 +153,7 @@ class TrackRows:
             radius_m,
             self.age_s[:, c],
             self.valid[:, c],
+            None if self.velocity_mps is None else self.velocity_mps[:, c],
         )
 
 
@@ -195,6 +206,7 @@ class Receiver:
         self.track_age_sum_s = np.zeros(r)  # [s] sum of valid track ages at the planner ticks
         self.track_age_samples = np.zeros(r, dtype=np.int64)
         self._prev_valid = np.zeros((r, store.n_slots), dtype=bool)
+        self._fleet_slots: dict[bytes, np.ndarray] = {}  # fleet slots of the last senders
 
     # --- 1. decode --------------------------------------------------------------------
 
@@ -225,13 +237,7 @@ class Receiver:
         """
         if self.decode_per_receiver or self.key is not None:
             return self.decode(datagrams)
-        plain: list[list[PlainPacket]] = []
-        for d in datagrams:
-            row = [unpack_plain(p) for p in d.packets]
-            if any(p is None for p in row):
-                return self.decode(datagrams)
-            plain.append(cast(list[PlainPacket], row))
-        fleet = interpret_fleet(plain, self._to_ned)
+        fleet = unpack_fleet([d.packets for d in datagrams], self._to_ned)
         if fleet is not None and self._plain_fleet(fleet, datagrams):
             return fleet
         return self.decode(datagrams)
@@ -259,7 +265,11 @@ class Receiver:
             ``[m, r]``: receiver r gets datagram m (never its own).
         """
         self.delivered += FleetBroadcast.REPORTS_PER_DATAGRAM * to.sum(axis=0)
-        slots = np.array([self.store.fleet_slot(s) for s in fleet.system_id.tolist()])
+        key = fleet.system_id.tobytes()
+        slots = self._fleet_slots.get(key)
+        if slots is None:  # the same senders at most broadcasts: their slots are kept
+            slots = np.array([self.store.fleet_slot(s) for s in fleet.system_id.tolist()])
+            self._fleet_slots = {key: slots}
         self.store.apply_fleet_arrays(slots, fleet, to)
 
     def decode_bytes(self, data: bytes) -> Decoded:
@@ -363,19 +373,40 @@ class Receiver:
         listening : ndarray of bool, shape (R,)
             Receivers still flying (only they report expiries).
         """
-        pos, orient, speed, age, valid = self.store.build(
-            t_s, dead_reckoning=dead_reckoning, max_age_s=max_age_s
+        store = self.store
+        shape = (store.n_receivers, store.n_slots)
+        age, counted_age = np.empty(shape), np.empty(shape)
+        valid = np.empty(shape, dtype=bool)
+        pos = np.empty((*shape, 3))
+        # Ages, validity and positions at t (what changes between deliveries), and the
+        # valid-track counts, in one compiled pass; the same values as store.build.
+        expired_any = track_arrays(
+            t_s,
+            store.t_position_s,
+            store.has_position,
+            store.usable(),
+            store.position_m,
+            store.velocity_mps,
+            max_age_s + AGE_EPS_S,
+            dead_reckoning,
+            self._prev_valid,
+            age,
+            valid,
+            pos,
+            counted_age,
+            self.track_age_samples,
         )
-        self.track_age_sum_s += np.where(valid, age, 0.0).sum(axis=1)
-        self.track_age_samples += valid.sum(axis=1)
-        if (self._prev_valid > valid).any():  # some track valid before is not now
+        self.track_age_sum_s += counted_age.sum(axis=1)
+        orient, speed, velocity = store.derived()  # cached per stored report
+        if expired_any:  # some track valid before is not now
             expired = self._prev_valid & ~valid & listening[:, None]
             for i, j in zip(*np.nonzero(expired & self.store.has_position), strict=True):
                 self.on_event(
                     t_s, int(i), "track_expired", f"track of {self.slot_name(int(i), int(j))}"
                 )
         self._prev_valid = valid
-        return TrackRows(pos, orient, speed, age, valid)
+        # the derived arrays are read-only and shared by the tables of one store version
+        return TrackRows(pos, orient, speed, age, valid, velocity)
 
 
 def apply_replay_rule(

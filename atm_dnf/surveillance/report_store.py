@@ -34,6 +34,7 @@ from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
 from atm_dnf.surveillance.codec import StateUpdate
 from atm_dnf.surveillance.fields import icao_address
 from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
+from atm_dnf.surveillance.track_kernel import store_fleet_arrays
 
 # Rejection reasons decided by the store
 OWN_ID = "own_system_id"
@@ -78,7 +79,7 @@ class ReportStore:
         self._own = np.zeros((r, s), dtype=bool)
         self._own[np.arange(r), self.own_slots] = True
         self.version = 0  # bumped by every stored report (caches the derived angles)
-        self._derived: tuple[int, FloatArray, FloatArray] | None = None
+        self._derived: tuple[int, FloatArray, FloatArray, FloatArray] | None = None
         self._usable_cache: tuple[int, BoolArray] | None = None
 
     def slot(self, receiver: int, system_id: int, *, allocate: bool = True) -> int | None:
@@ -223,27 +224,23 @@ class ReportStore:
             ``[m, r]``: receiver r stores datagram m (never the sender itself;
             each (receiver, slot) at most once).
         """
-        m, r = np.nonzero(to)
-        if m.size == 0:
-            return
-        k = slots[m]
-        t_p = fleet.t_position_s[m]
-        newer = t_p >= self.t_position_s[r, k]
-        if newer.any():
-            self.version += 1
-            rr, kk, mm = r[newer], k[newer], m[newer]
-            self.has_position[rr, kk] = True
-            self.t_position_s[rr, kk] = t_p[newer]
-            self.position_m[rr, kk] = fleet.position_m[mm]
-            self.velocity_mps[rr, kk] = fleet.velocity_mps[mm]
-        t_a = fleet.t_attitude_s[m]
-        newer = t_a >= self.t_attitude_s[r, k]
-        if newer.any():
-            self.version += 1
-            rr, kk, mm = r[newer], k[newer], m[newer]
-            self.has_attitude[rr, kk] = True
-            self.t_attitude_s[rr, kk] = t_a[newer]
-            self.attitude_rad[rr, kk] = fleet.attitude_rad[mm]
+        stored_position, stored_attitude = store_fleet_arrays(
+            np.asarray(slots, dtype=np.int64),
+            np.ascontiguousarray(to, dtype=bool),
+            fleet.t_position_s,
+            fleet.position_m,
+            fleet.velocity_mps,
+            fleet.t_attitude_s,
+            fleet.attitude_rad,
+            self.has_position,
+            self.t_position_s,
+            self.position_m,
+            self.velocity_mps,
+            self.has_attitude,
+            self.t_attitude_s,
+            self.attitude_rad,
+        )
+        self.version += int(stored_position) + int(stored_attitude)
 
     def fleet_slot(self, system_id: int) -> int | None:
         """Slot of a fleet system id (None if not in the fleet)."""
@@ -273,30 +270,41 @@ class ReportStore:
         # t_position_s is -inf where nothing was received: the age is inf there
         age = np.maximum(t_s - self.t_position_s, 0.0)
         valid = age <= max_age_s + AGE_EPS_S
-        valid &= self._usable()
+        valid &= self.usable()
         if dead_reckoning:
             pos = self.position_m + self.velocity_mps * np.where(has, age, 0.0)[..., None]
         else:
             pos = self.position_m.copy()
-        orientation, speed = self._orientation_and_speed()
+        orientation, speed, _ = self.derived()
         return pos, orientation.copy(), speed.copy(), age, valid
 
-    def _usable(self) -> BoolArray:
+    def usable(self) -> BoolArray:
         """Slots with a position report that are not the receiver's own, (R, S), cached
-        per version."""
+        per version (do not modify)."""
         if self._usable_cache is None or self._usable_cache[0] != self.version:
             self._usable_cache = (self.version, self.has_position & ~self._own)
         return self._usable_cache[1]
 
-    def _orientation_and_speed(self) -> tuple[FloatArray, FloatArray]:
-        """(bank, elevation, azimuth) (R, S, 3) and signed speed (R, S), cached per version."""
+    def derived(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """What the tracks say of direction and speed, cached per version (read-only).
+
+        Returns
+        -------
+        orientation_rad : ndarray, shape (R, S, 3)
+            (bank, elevation, azimuth) [rad].
+        speed_mps : ndarray, shape (R, S)
+            Signed speed [m/s].
+        velocity_mps : ndarray, shape (R, S, 3)
+            ``speed * J(elevation, azimuth)`` [m/s], NED: the velocity a planner
+            reads off the track (computed once per stored report, not per tick).
+        """
         if self._derived is not None and self._derived[0] == self.version:
-            return self._derived[1], self._derived[2]
+            return self._derived[1], self._derived[2], self._derived[3]
         v = self.velocity_mps
-        speed = np.linalg.norm(v, axis=-1)
+        speed = np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's own operations
         att = self.attitude_rad
         fwd = forward_unit_vector(att[..., 1], att[..., 2])
-        backwards = self.has_attitude & (speed > 0.0) & (np.sum(fwd * v, axis=-1) < 0.0)
+        backwards = self.has_attitude & (speed > 0.0) & (np.add.reduce(fwd * v, axis=-1) < 0.0)
         d = np.where(backwards[..., None], -v, v)
         elevation = np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1]))
         azimuth = np.arctan2(d[..., 1], d[..., 0])
@@ -304,7 +312,11 @@ class ReportStore:
         elevation = np.where(still, np.where(self.has_attitude, att[..., 1], 0.0), elevation)
         azimuth = np.where(still, np.where(self.has_attitude, att[..., 2], 0.0), azimuth)
         bank = np.where(self.has_attitude, att[..., 0], 0.0)
-        orientation = np.stack([bank, elevation, azimuth], axis=-1)
+        orientation = np.empty(v.shape)
+        orientation[..., 0], orientation[..., 1], orientation[..., 2] = bank, elevation, azimuth
         signed_speed = np.where(backwards, -speed, speed)
-        self._derived = (self.version, orientation, signed_speed)
-        return orientation, signed_speed
+        velocity = signed_speed[..., None] * forward_unit_vector(elevation, azimuth)
+        for shared in (orientation, signed_speed, velocity):  # every table of this version
+            shared.flags.writeable = False
+        self._derived = (self.version, orientation, signed_speed, velocity)
+        return orientation, signed_speed, velocity
