@@ -76,7 +76,9 @@ class LongitudinalController:
         g, lim, trim = self.gains, self.limits, self.trim
         cphi = max(math.cos(airframe.bank_rad), 0.2)
         v = max(airframe.airspeed_mps, 1.0)
-        lift_ratio = math.cos(airframe.gamma_rad) / cphi * (trim.speed_mps / v) ** 2
+        speed_ratio = trim.speed_mps / v
+        # squared by one multiplication (x ** 2 is libm's pow, not always the rounded x * x)
+        lift_ratio = math.cos(airframe.gamma_rad) / cphi * (speed_ratio * speed_ratio)
         ff = gamma_target_rad + trim.alpha_rad + g.pitch_per_load_factor_rad * (lift_ratio - 1.0)
         theta_c = self.gamma_pid.update(gamma_target_rad - airframe.gamma_rad, dt_s, feedforward=ff)
         theta_c = clip(theta_c, lim.min_pitch_rad, lim.max_pitch_rad)

@@ -12,11 +12,13 @@ with the aircraft's state at the end of every step. The two strategies:
   the laws as a JSBSim system (:mod:`atm_dnf.dynamics.jsbsim_autopilot`),
   executed by JSBSim inside ``run()``; ``fly`` only calls ``run()``, aircraft by
   aircraft; its non-finite and envelope flags come with the read-back.
-- :class:`PythonAutopilots` (``autopilot_backend = "python"``): one
-  :class:`autopilot.Autopilot` per aircraft, run before every
-  ``frames_per_update``-th frame counted from the engagement, reading the
-  airframe and writing the surface commands itself. It is the reference the
-  system is tested equal to, and the only one with position feedback.
+- :class:`PythonAutopilots` (``autopilot_backend = "python"``): the laws of
+  :mod:`autopilot`, compiled for the whole fleet
+  (:mod:`atm_dnf.dynamics.autopilot_kernels`), run before every
+  ``frames_per_update``-th frame counted from the engagement, reading the fleet's
+  airframes and writing the surface commands itself. Its laws equal
+  :class:`autopilot.Autopilot`'s, the reference the system is tested equal to; it
+  is the only backend with position feedback.
 """
 
 from __future__ import annotations
@@ -29,6 +31,20 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from atm_dnf.dynamics.autopilot_kernels import (
+    D_BANK_CMD,
+    D_CONTROL_SATURATED,
+    D_COURSE_REF,
+    D_CROSS_TRACK,
+    D_ENVELOPE_SATURATED,
+    D_GAMMA_REF,
+    D_HEIGHT_ERROR,
+    D_SPEED_REF,
+    N_AIRFRAME,
+    N_COMMANDS,
+    FleetAutopilot,
+    airframe_row,
+)
 from atm_dnf.dynamics.base import FlightModelFailure
 from atm_dnf.dynamics.jsbsim_autopilot import (
     TARGET_PROPERTIES,
@@ -36,14 +52,16 @@ from atm_dnf.dynamics.jsbsim_autopilot import (
     AutopilotSystem,
 )
 from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, FdmSample, JSBSimAircraft
+from atm_dnf.dynamics.jsbsim_readback import airframe_columns, fleet_airframes, frame_parameters
 from atm_dnf.geodesy import FastLocalFrame
 from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.units import ft_to_m
-from autopilot import AirframeState, Autopilot, AutopilotGains, AutopilotLimits, Targets, TrimPoint
+from autopilot import AirframeState, AutopilotGains, AutopilotLimits, TrimPoint
 from autopilot.pid import wrap_pi
 
-#: Reads every aircraft's current FdmSample and checks it for failures (the model's).
-ReadFleet = Callable[[], list[FdmSample]]
+#: Reads every aircraft's current FdmSample values and checks them for failures (the
+#: model's): an (N, len(FdmSample._fields)) array in FdmSample's field order.
+ReadFleet = Callable[[], FloatArray]
 
 
 @dataclass(frozen=True)
@@ -129,8 +147,6 @@ class AutopilotBackend(ABC):
     installs_system: ClassVar[bool]
     #: Whether it implements the gains' ``position_feedback``.
     position_feedback: ClassVar[bool]
-    #: Whether :meth:`fly` uses its ``samples`` argument (else the model need not build them).
-    needs_samples: ClassVar[bool] = False
     #: Autopilot properties the model reads with every aircraft's state at the end of a
     #: step (after the FdmSample fields, in this order); the first, if any, is the
     #: non-finite flag.
@@ -160,10 +176,12 @@ class AutopilotBackend(ABC):
         """New targets: N rows of (speed [m/s], flight-path rate, course rate [rad/s])."""
 
     @abstractmethod
-    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
+    def fly(self, n_frames: int, values: FloatArray) -> None:
         """Run ``n_frames`` JSBSim frames of every aircraft with the autopilots in them.
 
-        ``samples`` is every aircraft's current state (read and checked by the model).
+        ``values`` is the model's last read-back, shape (N, K): every aircraft's
+        current FdmSample fields (in their order, read and checked by the model),
+        then its :data:`readback_properties`.
         """
 
     def check(self) -> None:
@@ -244,7 +262,7 @@ class SystemAutopilots(AutopilotBackend):
         for set_value, value in zip(self._set_targets, chain.from_iterable(rows), strict=True):
             set_value(value)
 
-    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
+    def fly(self, n_frames: int, values: FloatArray) -> None:
         # Aircraft by aircraft: the aircraft do not interact within a step, so each FDM
         # flies its frames in a row while its data is in the caches (same states bit for
         # bit as frame by frame; for 16 c172p the frames cost a third less, README).
@@ -290,31 +308,42 @@ class SystemAutopilots(AutopilotBackend):
 
 
 class PythonAutopilots(AutopilotBackend):
-    """One :class:`autopilot.Autopilot` per aircraft, in Python (``autopilot_backend = "python"``).
+    """The laws of :mod:`autopilot`, compiled for the fleet (``autopilot_backend = "python"``).
 
-    Before every ``frames_per_update``-th frame counted from the engagement, each
-    autopilot reads its aircraft (through ``read``, which also checks for
-    failures, unless the samples are those of the current frame) and writes
-    elevator, aileron, rudder and throttle.
+    Before every ``frames_per_update``-th frame counted from the engagement, one
+    compiled call (:func:`~atm_dnf.dynamics.autopilot_kernels.fleet_update`) updates
+    every aircraft's autopilot from the fleet's read-back (the values the model read
+    at the end of the last step, or, between the frames of a step, a fresh read
+    through ``read``, which also checks for failures), and the elevator, aileron,
+    rudder and throttle go out through one flat list of cached property setters.
+    Between two updates each aircraft flies its frames in a row (the aircraft do not
+    interact within a step: the same states bit for bit as frame by frame across
+    the fleet). The controller state lives in (N, k) tables
+    (:class:`~atm_dnf.dynamics.autopilot_kernels.FleetAutopilot`); the laws equal
+    :class:`autopilot.Autopilot`'s (``tests/test_autopilot_kernels.py``).
     """
 
     name = "python"
     installs_system = False
     position_feedback = True
-    needs_samples = True
 
     def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
         super().__init__(frames_per_update, frame, read)
-        self.autopilots: list[Autopilot] = []
-        self._aircraft: list[JSBSimAircraft] = []
-        self._targets: list[Targets] = []
+        self.fleet: FleetAutopilot | None = None
+        self._runs: list[Callable[[], bool]] = []
+        self._setters: list[Callable[[float], object]] = []
+        self._write_index = np.zeros(0, dtype=np.int64)  # commands.ravel() -> setters
+        self._targets = np.zeros((0, 3))
+        self._airframes = np.zeros((0, N_AIRFRAME))
+        self._columns = airframe_columns()
+        self._frame_parameters = frame_parameters(frame)
         self._dt_s = frames_per_update / JSBSIM_HZ
         self._tick = 0  # JSBSim frames since the engagement
         self._updated = False  # an autopilot updated since envelope_saturated()
 
     @property
     def engaged(self) -> bool:
-        return bool(self.autopilots)
+        return self.fleet is not None
 
     def engage(
         self,
@@ -322,60 +351,77 @@ class PythonAutopilots(AutopilotBackend):
         setups: Sequence[AutopilotSetup],
         airframes: Sequence[AirframeState],
     ) -> None:
-        self.autopilots = []
-        for setup, airframe in zip(setups, airframes, strict=True):
-            autopilot = Autopilot(setup.gains, setup.limits, setup.trim)
-            autopilot.reset(airframe)
-            self.autopilots.append(autopilot)
-        self._aircraft = list(aircraft)
-        self._targets = []
+        n = len(setups)
+        fleet = FleetAutopilot.of([(s.gains, s.limits, s.trim) for s in setups])
+        fleet.reset(np.array([airframe_row(a) for a in airframes], dtype=float).reshape(n, -1))
+        self.fleet = fleet
+        self._runs = [ac.run for ac in aircraft]
+        self._setters = [s for ac in aircraft for s in ac.command_setters]
+        self._write_index = np.array(
+            [i * N_COMMANDS + c for i, ac in enumerate(aircraft) for c in ac.command_columns],
+            dtype=np.int64,
+        )
+        self._targets = np.zeros((n, 3))
+        self._airframes = np.zeros((n, N_AIRFRAME))
         self._tick = 0
         self._updated = True
 
     def set_targets(self, rows: list[list[float]]) -> None:
-        self._targets = [Targets(*row) for row in rows]
+        targets = np.array(rows, dtype=float)
+        if self.fleet is None or targets.shape != self._targets.shape:
+            raise ValueError(f"set_targets: expected {len(self._targets)} rows of 3")
+        self._targets = targets
 
-    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
-        aircraft, autopilots, targets = self._aircraft, self.autopilots, self._targets
-        frame, dt_s = self.frame, self._dt_s
-        fresh = True  # samples are the current frame's
-        for _ in range(n_frames):
-            if self._tick % self.frames_per_update == 0:
-                if not fresh:
-                    samples = self.read()
-                for ac, ap, target, sample in zip(
-                    aircraft, autopilots, targets, samples, strict=True
-                ):
-                    out = ap.update(target, airframe_of(sample, frame), dt_s)
-                    ac.write(out.elevator, out.aileron, out.rudder, out.throttle)
+    def fly(self, n_frames: int, values: FloatArray) -> None:
+        fleet = self.fleet
+        if fleet is None:
+            raise RuntimeError("PythonAutopilots.fly before engage")
+        per_update = self.frames_per_update
+        done = 0
+        while done < n_frames:
+            phase = self._tick % per_update
+            if phase == 0:
+                if done > 0:
+                    values = self.read()  # between the frames of a step: read and check
+                fleet_airframes(values, self._columns, self._frame_parameters, self._airframes)
+                commands = fleet.update(self._targets, self._airframes, self._dt_s)
+                flat = commands.ravel()[self._write_index].tolist()
+                for set_value, value in zip(self._setters, flat, strict=True):
+                    set_value(value)
                 self._updated = True
-            for ac in aircraft:
-                ac.run()
-            self._tick += 1
-            fresh = False
+            frames = min(per_update - phase, n_frames - done)
+            for run in self._runs:
+                for _ in range(frames):
+                    run()
+            self._tick += frames
+            done += frames
 
     def envelope_saturated(self, readback: FloatArray) -> BoolArray | None:
-        if not self._updated:
+        if not self._updated or self.fleet is None:
             return None
         self._updated = False
-        return np.array([ap.diagnostics.envelope_saturated for ap in self.autopilots], dtype=bool)
+        return self.fleet.diagnostics[:, D_ENVELOPE_SATURATED] != 0.0
 
     def aims(self) -> AutopilotAims:
-        diags = [ap.diagnostics for ap in self.autopilots]
+        if self.fleet is None:
+            raise RuntimeError("PythonAutopilots.aims before engage")
+        d = self.fleet.diagnostics
+        flags = d[:, D_ENVELOPE_SATURATED : D_CONTROL_SATURATED + 1] != 0.0
         return AutopilotAims(
-            speed_ref_mps=np.array([d.speed_ref_mps for d in diags]),
-            elevation_ref_rad=np.array([d.gamma_ref_rad for d in diags]),
-            azimuth_ref_rad=np.array([d.course_ref_rad for d in diags]),
-            bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
-            cross_track_m=np.array([d.cross_track_m for d in diags]),
-            height_error_m=np.array([d.height_error_m for d in diags]),
-            envelope_saturated=np.array([d.envelope_saturated for d in diags], dtype=bool),
-            control_saturated=np.array([d.control_saturated for d in diags], dtype=bool),
+            speed_ref_mps=d[:, D_SPEED_REF].copy(),
+            elevation_ref_rad=d[:, D_GAMMA_REF].copy(),
+            azimuth_ref_rad=d[:, D_COURSE_REF].copy(),
+            bank_cmd_rad=d[:, D_BANK_CMD].copy(),
+            cross_track_m=d[:, D_CROSS_TRACK].copy(),
+            height_error_m=d[:, D_HEIGHT_ERROR].copy(),
+            envelope_saturated=flags[:, 0],
+            control_saturated=flags[:, 1],
         )
 
     def close(self) -> None:
-        self.autopilots = []
-        self._aircraft = []
+        self.fleet = None
+        self._runs = []
+        self._setters = []
 
 
 #: ``autopilot_backend`` name -> strategy.

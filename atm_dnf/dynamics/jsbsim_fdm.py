@@ -259,6 +259,10 @@ class JSBSimAircraft:
         self._aileron = _node(pm, "fcs/aileron-cmd-norm", model).set_double_value
         self._rudder = _node(pm, "fcs/rudder-cmd-norm", model).set_double_value
         self._throttles = [_node(pm, p, model).set_double_value for p in throttles]
+        #: The cached setters of elevator, aileron, rudder and every engine's throttle ...
+        self.command_setters = (self._elevator, self._aileron, self._rudder, *self._throttles)
+        #: ... and the column of (elevator, aileron, rudder, throttle) each one writes.
+        self.command_columns = (0, 1, 2) + (3,) * self.n_engines
         self._extra = extra
         self.run = fdm.run
 

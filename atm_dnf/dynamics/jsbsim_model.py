@@ -256,6 +256,10 @@ class JSBSimModel(FlightModel):
         self._getters: list[Callable[[], float]] = []
         self._width = _N_FIELDS + len(self.backend.readback_properties)
         self._columns = readback_columns(_N_FIELDS if self.backend.readback_properties else -1)
+        # The Python autopilot's read between frames: the FdmSample fields only.
+        self._sample_getters: list[Callable[[], float]] = []
+        self._sample_columns = readback_columns(-1)
+        self._scratch_table = np.empty((self.n_agents, 7))
         self._frame_parameters = frame_parameters(self._fast_frame)
         self._values = np.zeros((self.n_agents, self._width))  # the last read-back
         self._thresholds = [
@@ -400,6 +404,7 @@ class JSBSimModel(FlightModel):
             for i, ac in enumerate(self.aircraft)
             for g in (*ac.getters, *flags[i * n_flags : (i + 1) * n_flags])
         ]
+        self._sample_getters = [g for ac in self.aircraft for g in ac.getters]
         table = self._read_state()
         state = FleetState(
             table[:, 0:3], table[:, 3:6], table[:, 6], initial.active.copy(), self._body_rates()
@@ -453,7 +458,7 @@ class JSBSimModel(FlightModel):
         """Fly the held command for the accepted step; ``last_saturated`` is True where
         an envelope limit shaped the command flown during it."""
         backend = self.backend
-        backend.fly(self._n_frames, self.last_samples() if backend.needs_samples else [])
+        backend.fly(self._n_frames, self._values)
         table = self._read_state()
         self._logged_flown = self._held_flown
         # The latest autopilot update governs every JSBSim step until the next one.
@@ -499,13 +504,28 @@ class JSBSimModel(FlightModel):
         the reset), built on demand: the per-step path keeps the values as one array."""
         return [sample_of(row) for row in self._values[:, :_N_FIELDS].tolist()]
 
-    def _read_fleet(self) -> list[FdmSample]:
-        """Read every aircraft once and check it for failures (raises FlightModelFailure);
-        the Python autopilot's read between the frames of a step."""
-        samples = [ac.read() for ac in self.aircraft]
-        self.backend.check()
-        check_samples(samples, self._thresholds)
-        return samples
+    def _read_fleet(self) -> FloatArray:
+        """Read every aircraft's FdmSample fields once and check them for failures
+        (raises FlightModelFailure); the Python autopilot's read between the frames of
+        a step. Returns the values, shape (N, len(FdmSample._fields)).
+
+        One flat read of the cached getters and the compiled test of
+        :func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback` (its table is not
+        used); a flagged aircraft goes through the exact checks, as in :meth:`_read_state`.
+        """
+        values = np.array([g() for g in self._sample_getters]).reshape(self.n_agents, _N_FIELDS)
+        suspect = fleet_readback(
+            values,
+            _N_FIELDS,
+            self._sample_columns,
+            self._limits,
+            self._frame_parameters,
+            self._scratch_table,
+        )
+        if suspect >= 0:
+            self.backend.check()
+            check_samples([sample_of(row) for row in values.tolist()], self._thresholds)
+        return values
 
     # --- diagnostics --------------------------------------------------------------------
 

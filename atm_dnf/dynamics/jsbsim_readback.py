@@ -195,3 +195,73 @@ def clip_targets(
             flown[i, c] = y
             changed |= y != x
         saturated[i] = changed
+
+
+#: FdmSample fields :func:`fleet_airframes` reads, in the order of its ``columns``.
+AIRFRAME_FIELDS = (
+    "lat_deg",
+    "lon_deg",
+    "alt_m",
+    "airspeed_fps",
+    "gamma_rad",
+    "course_rad",
+    "bank_rad",
+    "pitch_rad",
+    "p_radps",
+    "q_radps",
+    "r_radps",
+    "alpha_rad",
+    "beta_rad",
+)
+
+
+def airframe_columns() -> IntArray:
+    """Column indices of :data:`AIRFRAME_FIELDS` in a read-back row, shape (13,)."""
+    fields = FdmSample._fields
+    return np.array([fields.index(f) for f in AIRFRAME_FIELDS], dtype=np.int64)
+
+
+@njit(cache=True)
+def fleet_airframes(
+    values: FloatArray, columns: IntArray, frame: FloatArray, airframes: FloatArray
+) -> None:
+    """Every aircraft's :class:`autopilot.AirframeState` fields from a read-back.
+
+    The arithmetic of :func:`~atm_dnf.dynamics.jsbsim_backends.airframe_of` (and of
+    :func:`fleet_readback`), operation for operation: equal bit for bit (tested).
+
+    Parameters
+    ----------
+    values : ndarray, shape (N, K)
+        Per aircraft: the FdmSample fields (JSBSim's units), then any flags.
+    columns : ndarray of int64, shape (13,)
+        :func:`airframe_columns`.
+    frame : ndarray, shape (11,)
+        :func:`frame_parameters`.
+    airframes : ndarray, shape (N, 13)
+        Output: north, east, down [m], true airspeed [m/s], flight path, course
+        wrapped to (-pi, pi], bank, pitch [rad], p, q, r [rad/s], alpha, beta [rad].
+    """
+    r00, r01, r02, r10, r11, r12 = frame[0], frame[1], frame[2], frame[3], frame[4], frame[5]
+    ox, oy, oz, h0, m_per_ft = frame[6], frame[7], frame[8], frame[9], frame[10]
+    for i in range(values.shape[0]):
+        row = values[i]
+        lat = row[columns[0]] * _DEG_TO_RAD
+        lon = row[columns[1]] * _DEG_TO_RAD
+        sl, cl = math.sin(lat), math.cos(lat)
+        n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+        dx = n * cl * math.cos(lon) - ox
+        dy = n * cl * math.sin(lon) - oy
+        dz = n * (1.0 - WGS84_E2) * sl - oz
+        out = airframes[i]
+        out[0] = r00 * dx + r01 * dy + r02 * dz
+        out[1] = r10 * dx + r11 * dy + r12 * dz
+        out[2] = h0 - row[columns[2]]
+        out[3] = row[columns[3]] * m_per_ft  # ft_to_m
+        out[4] = row[columns[4]]
+        a = np.fmod(row[columns[5]] + math.pi, _TWO_PI)  # exact, as math.fmod
+        if a <= 0.0:
+            a += _TWO_PI
+        out[5] = a - math.pi
+        for k in range(6, 13):
+            out[k] = row[columns[k]]
