@@ -8,8 +8,9 @@ For N c172p aircraft on a ring of radius 4 km, each flying to the opposite side
   ``FGFDMExec.run()`` for the same simulated time and nothing else;
 - **coupled**: ``Simulation(scenario).run()``: planner + autopilot + JSBSim +
   surveillance + logging, everything the run does except writing files, with
-  the autopilot as a JSBSim system (the default) and, for comparison, with the
-  Python autopilot.
+  the autopilot as a JSBSim system (the default) and with the Python autopilot
+  (``autopilot_backend = "python"``: the laws of ``autopilot/`` compiled for the
+  whole fleet, ``atm_dnf/dynamics/autopilot_kernels.py``).
 
 Bare is also measured flying each aircraft's frames of a tick in a row, as the model
 flies the system autopilots (``coupled_over_bare_by_aircraft``). Both include the
@@ -24,9 +25,21 @@ coupled alternate and each figure is the median of the repeats, because other
 processes on the machine change absolute timings by tens of percent. All times
 are CPU time of this process.
 
+The same split is printed for the Python autopilot, whose ``fly`` holds the JSBSim
+frames and the autopilot's reads between frames, compiled laws and writes. The two
+backends alternate which runs first in each repeat.
+
 Then the JSBSim frames alone (:func:`autopilot_frames`): what the autopilot system
 costs per frame, with warm and with disturbed caches. The JSON holds every figure under
 the names of the rows, the frames split under ``autopilot_frames`` and the load average.
+Stable names per row: ``coupled_over_bare`` (the JSBSim-system autopilot, the default
+backend) and ``python_autopilot_over_bare`` (the Python backend), each also
+``..._per_repeat`` and ``..._by_aircraft``; ``bare_s``, ``coupled_s``,
+``coupled_python_autopilot_s``; the default backend's split ``planner_s``,
+``flight_model_s``, ``jsbsim_frames_s``, ``model_wrapper_s``, ``load_and_trim_s`` and the
+Python backend's ``python_autopilot_planner_s``, ``python_autopilot_flight_model_s``,
+``python_autopilot_fly_s``, ``python_autopilot_wrapper_s``,
+``python_autopilot_load_and_trim_s``.
 
 Run: ``.venv/bin/python benchmarks/bench_jsbsim.py [--quick] [--sizes 1 4 16]
 [--physics-hz 10] [--repeats 5] [--no-frames] [--json PATH]``.
@@ -42,6 +55,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -204,15 +218,24 @@ class _PlannerProxy:
         self.neighbour_radius_m = neighbour_radius_m
 
 
-def coupled_run(
-    scenario: Scenario, backend: str = "jsbsim"
-) -> tuple[float, float, float, float, float, float, str]:
-    """Full Simulation with the autopilot ``backend``.
+class CoupledTimes(NamedTuple):
+    """CPU times of one coupled run [s] and its status.
 
-    Returns
-    -------
-    (wall, planner, flight model step, JSBSim frames, diagnostics, load + trim [s], status)
+    ``frames`` is the backend's ``fly``: the JSBSim frames with the autopilot in them
+    (for the Python backend also its reads between frames, compiled laws and writes).
     """
+
+    total: float
+    planner: float
+    step: float
+    frames: float
+    diagnostics: float
+    load_and_trim: float
+    status: str
+
+
+def coupled_run(scenario: Scenario, backend: str = "jsbsim") -> CoupledTimes:
+    """Full Simulation with the autopilot ``backend``; its CPU times."""
     start = time.process_time()
     planner = make_planner(scenario)
     plan = _Timed(planner.plan)
@@ -228,7 +251,7 @@ def coupled_run(
     load_and_trim = _Timed(model._reset)
     model._reset = load_and_trim  # type: ignore[method-assign]
     result = sim.run()
-    return (
+    return CoupledTimes(
         time.process_time() - start,
         plan.seconds,
         step.seconds,
@@ -237,6 +260,20 @@ def coupled_run(
         load_and_trim.seconds,
         result.status,
     )
+
+
+def split_of(times: list[CoupledTimes]) -> dict[str, float]:
+    """Medians over the repeats: total, planner, flight model (step + diagnostics), the
+    backend's ``fly`` (frames), the wrapper (flight model - frames), load + trim [s]."""
+    med = statistics.median
+    return {
+        "total": med(t.total for t in times),
+        "planner": med(t.planner for t in times),
+        "flight_model": med(t.step + t.diagnostics for t in times),
+        "frames": med(t.frames for t in times),
+        "wrapper": med(t.step - t.frames + t.diagnostics for t in times),
+        "load_and_trim": med(t.load_and_trim for t in times),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -269,25 +306,23 @@ def main(argv: list[str] | None = None) -> int:
             bare_run(warm)
             coupled_run(warm)
             coupled_run(warm, "python")
-            bare, coupled, coupled_py, planner, model, frames, wrapper, setup, ratio = (
-                [] for _ in range(9)
-            )
-            bare_by_aircraft = []
-            status = "ok"
-            for _ in range(repeats):
+            bare: list[float] = []
+            bare_by_aircraft: list[float] = []
+            runs: dict[str, list[CoupledTimes]] = {"jsbsim": [], "python": []}
+            for k in range(repeats):
                 bare.append(bare_run(scenario))
                 bare_by_aircraft.append(bare_run(scenario, by_aircraft=True))
-                wall, p, m, f, d, r, status = coupled_run(scenario)
-                coupled.append(wall)
-                ratio.append(wall / bare[-1])
-                planner.append(p)
-                model.append(m + d)
-                frames.append(f)
-                wrapper.append(m - f + d)
-                setup.append(r)
-                coupled_py.append(coupled_run(scenario, "python")[0])
-            b, c, c_py = (statistics.median(x) for x in (bare, coupled, coupled_py))
+                # alternate which backend runs first after the bare runs
+                for backend in ("jsbsim", "python") if k % 2 == 0 else ("python", "jsbsim"):
+                    runs[backend].append(coupled_run(scenario, backend))
+            ratio = [t.total / b for t, b in zip(runs["jsbsim"], bare, strict=True)]
+            ratio_py = [t.total / b for t, b in zip(runs["python"], bare, strict=True)]
+            b = statistics.median(bare)
             b_ac = statistics.median(bare_by_aircraft)
+            split = {name: split_of(times) for name, times in runs.items()}
+            c, c_py = split["jsbsim"]["total"], split["python"]["total"]
+            status = runs["jsbsim"][-1].status
+            status_py = runs["python"][-1].status
             rows.append(
                 {
                     "physics_hz": physics_hz,
@@ -299,13 +334,21 @@ def main(argv: list[str] | None = None) -> int:
                     "coupled_python_autopilot_s": c_py,
                     "coupled_over_bare": c / b,
                     "python_autopilot_over_bare": c_py / b,
-                    "planner_s": statistics.median(planner),
-                    "flight_model_s": statistics.median(model),
-                    "jsbsim_frames_s": statistics.median(frames),
-                    "model_wrapper_s": statistics.median(wrapper),
-                    "load_and_trim_s": statistics.median(setup),
+                    "python_autopilot_over_bare_by_aircraft": c_py / b_ac,
+                    "planner_s": split["jsbsim"]["planner"],
+                    "flight_model_s": split["jsbsim"]["flight_model"],
+                    "jsbsim_frames_s": split["jsbsim"]["frames"],
+                    "model_wrapper_s": split["jsbsim"]["wrapper"],
+                    "load_and_trim_s": split["jsbsim"]["load_and_trim"],
                     "coupled_over_bare_per_repeat": ratio,
+                    "python_autopilot_planner_s": split["python"]["planner"],
+                    "python_autopilot_flight_model_s": split["python"]["flight_model"],
+                    "python_autopilot_fly_s": split["python"]["frames"],
+                    "python_autopilot_wrapper_s": split["python"]["wrapper"],
+                    "python_autopilot_load_and_trim_s": split["python"]["load_and_trim"],
+                    "python_autopilot_over_bare_per_repeat": ratio_py,
                     "status": status,
+                    "python_autopilot_status": status_py,
                 }
             )
             print(
@@ -340,6 +383,30 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['python_autopilot_over_bare']:.2f}", f"{duration / b:.0f}",
             f"{duration / c:.0f}", f"{p:.2f}", f"{m:.2f}", f"{r['jsbsim_frames_s']:.2f}",
             f"{r['model_wrapper_s']:.2f}", f"{c - p - m:.2f}", f"{r['load_and_trim_s']:.2f}",
+        ]  # fmt: skip
+        print("| " + " | ".join(cells) + " |")
+    print(
+        "\nWith the Python autopilot (compiled fleet laws): where the time goes [s], "
+        "medians (fly = JSBSim frames + the autopilot's reads, laws and writes)\n"
+    )
+    header = [
+        "simulation tick [Hz]", "aircraft", "bare JSBSim", "Python autopilot",
+        "Python autopilot / bare", "... / bare aircraft by aircraft", "planner",
+        "flight model", "of which fly", "of which wrapper", "rest of loop",
+        "of which load + trim",
+    ]  # fmt: skip
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---:|" * len(header))
+    for r in rows:
+        b, c = r["bare_s"], r["coupled_python_autopilot_s"]
+        p, m = r["python_autopilot_planner_s"], r["python_autopilot_flight_model_s"]
+        flag = "" if r["python_autopilot_status"] == "ok" else f" ({r['python_autopilot_status']})"
+        cells = [
+            f"{r['physics_hz']}", f"{r['aircraft']}", f"{b:.2f}", f"{c:.2f}{flag}",
+            f"{c / b:.2f}", f"{r['python_autopilot_over_bare_by_aircraft']:.2f}", f"{p:.2f}",
+            f"{m:.2f}", f"{r['python_autopilot_fly_s']:.2f}",
+            f"{r['python_autopilot_wrapper_s']:.2f}", f"{c - p - m:.2f}",
+            f"{r['python_autopilot_load_and_trim_s']:.2f}",
         ]  # fmt: skip
         print("| " + " | ".join(cells) + " |")
     frame_rows = []
