@@ -428,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
         for r in frame_rows:
             b = r["bare_us_per_frame"]
             cells = [f"{r['aircraft']}", f"{b:.2f}"] + [
-                f"{r[k]:.2f} (+{(r[k] / b - 1) * 100:.0f} %)"
+                f"{r[k]:.2f} ({(r[k] / b - 1) * 100:+.0f} %)"
                 for k in ("bare_by_aircraft_us_per_frame",
                           "scheduler_only_us_per_frame", "autopilot_30hz_us_per_frame",
                           "autopilot_120hz_us_per_frame", "bare_disturbed_us_per_frame",
