@@ -405,17 +405,19 @@ class PythonAutopilots(AutopilotBackend):
     def aims(self) -> AutopilotAims:
         if self.fleet is None:
             raise RuntimeError("PythonAutopilots.aims before engage")
-        d = self.fleet.diagnostics
-        flags = d[:, D_ENVELOPE_SATURATED : D_CONTROL_SATURATED + 1] != 0.0
+        # One transposed copy (this runs at every log tick): its rows are the columns,
+        # and no later update can change them.
+        d = self.fleet.diagnostics.T.copy()
+        flags = d[D_ENVELOPE_SATURATED : D_CONTROL_SATURATED + 1] != 0.0
         return AutopilotAims(
-            speed_ref_mps=d[:, D_SPEED_REF].copy(),
-            elevation_ref_rad=d[:, D_GAMMA_REF].copy(),
-            azimuth_ref_rad=d[:, D_COURSE_REF].copy(),
-            bank_cmd_rad=d[:, D_BANK_CMD].copy(),
-            cross_track_m=d[:, D_CROSS_TRACK].copy(),
-            height_error_m=d[:, D_HEIGHT_ERROR].copy(),
-            envelope_saturated=flags[:, 0],
-            control_saturated=flags[:, 1],
+            speed_ref_mps=d[D_SPEED_REF],
+            elevation_ref_rad=d[D_GAMMA_REF],
+            azimuth_ref_rad=d[D_COURSE_REF],
+            bank_cmd_rad=d[D_BANK_CMD],
+            cross_track_m=d[D_CROSS_TRACK],
+            height_error_m=d[D_HEIGHT_ERROR],
+            envelope_saturated=flags[0],
+            control_saturated=flags[1],
         )
 
     def close(self) -> None:
