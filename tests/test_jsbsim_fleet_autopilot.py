@@ -88,8 +88,8 @@ class ObjectAutopilots(AutopilotBackend):
         self._tick = 0
         self._updated = True
 
-    def set_targets(self, rows: list[list[float]]) -> None:
-        self._targets = [Targets(*row) for row in rows]
+    def set_targets(self, targets: FloatArray) -> None:
+        self._targets = [Targets(*row) for row in targets.tolist()]
 
     def fly(self, n_frames: int, values: FloatArray) -> None:
         dt_s = self.frames_per_update / JSBSIM_HZ

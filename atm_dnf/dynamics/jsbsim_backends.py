@@ -26,7 +26,6 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from itertools import chain
 from typing import ClassVar, NamedTuple
 
 import numpy as np
@@ -172,8 +171,11 @@ class AutopilotBackend(ABC):
         """Start one autopilot per trimmed aircraft at its measured airframe state."""
 
     @abstractmethod
-    def set_targets(self, rows: list[list[float]]) -> None:
-        """New targets: N rows of (speed [m/s], flight-path rate, course rate [rad/s])."""
+    def set_targets(self, targets: FloatArray) -> None:
+        """New targets, shape (N, 3): (speed [m/s], flight-path rate, course rate [rad/s]).
+
+        The array is the model's and is not changed after the call (it may be kept).
+        """
 
     @abstractmethod
     def fly(self, n_frames: int, values: FloatArray) -> None:
@@ -256,10 +258,12 @@ class SystemAutopilots(AutopilotBackend):
         self._set_targets = [f for s in self.systems for f in s.setters(TARGET_PROPERTIES)]
         self._tracking = [g for s in self.systems for g in s.getters(TRACKING_PROPERTIES)]
 
-    def set_targets(self, rows: list[list[float]]) -> None:
-        if len(rows) != len(self.systems):
-            raise ValueError(f"set_targets: expected {len(self.systems)} rows, got {len(rows)}")
-        for set_value, value in zip(self._set_targets, chain.from_iterable(rows), strict=True):
+    def set_targets(self, targets: FloatArray) -> None:
+        if targets.shape != (len(self.systems), 3):
+            raise ValueError(
+                f"set_targets: expected shape ({len(self.systems)}, 3), got {targets.shape}"
+            )
+        for set_value, value in zip(self._set_targets, targets.ravel().tolist(), strict=True):
             set_value(value)
 
     def fly(self, n_frames: int, values: FloatArray) -> None:
@@ -366,10 +370,11 @@ class PythonAutopilots(AutopilotBackend):
         self._tick = 0
         self._updated = True
 
-    def set_targets(self, rows: list[list[float]]) -> None:
-        targets = np.array(rows, dtype=float)
+    def set_targets(self, targets: FloatArray) -> None:
         if self.fleet is None or targets.shape != self._targets.shape:
-            raise ValueError(f"set_targets: expected {len(self._targets)} rows of 3")
+            raise ValueError(
+                f"set_targets: expected shape {self._targets.shape}, got {targets.shape}"
+            )
         self._targets = targets
 
     def fly(self, n_frames: int, values: FloatArray) -> None:

@@ -109,8 +109,11 @@ AUTOPILOT_BACKENDS = tuple(BACKENDS)
 
 #: Number of FdmSample fields: the first columns of a read-back row.
 _N_FIELDS = len(FdmSample._fields)
-_BODY_RATE_COLUMNS = tuple(FdmSample._fields.index(f) for f in ("p_radps", "q_radps", "r_radps"))
-"""Columns of p, q, r in the read-back table (FdmSample's field order)."""
+_P_COLUMN = FdmSample._fields.index("p_radps")
+_BODY_RATE_COLUMNS = slice(_P_COLUMN, _P_COLUMN + 3)
+"""Columns of p, q, r in the read-back table (FdmSample's field order: consecutive)."""
+if FdmSample._fields[_BODY_RATE_COLUMNS] != ("p_radps", "q_radps", "r_radps"):
+    raise RuntimeError("FdmSample must hold p_radps, q_radps, r_radps in a row")
 
 
 @dataclass(frozen=True)
@@ -452,7 +455,7 @@ class JSBSimModel(FlightModel):
             self._held_saturated = np.zeros(n, dtype=bool)
         self._saturation_stale = True
         self._held_flown = flown
-        self.backend.set_targets(flown.tolist())
+        self.backend.set_targets(flown)
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         """Fly the held command for the accepted step; ``last_saturated`` is True where
@@ -497,7 +500,8 @@ class JSBSimModel(FlightModel):
     def _body_rates(self) -> FloatArray:
         """Body rates (p, q, r) [rad/s] of the last read-back, shape (N, 3) (JSBSim's
         ``velocities/p-rad_sec`` ...: what ATTITUDE's rate fields carry)."""
-        return self._values[:, _BODY_RATE_COLUMNS]  # fancy indexing: a new array
+        # A basic slice and one copy (fancy indexing cost 1.5 us warm, 8 us in a run).
+        return self._values[:, _BODY_RATE_COLUMNS].copy()
 
     def last_samples(self) -> list[FdmSample]:
         """Every aircraft's FdmSample of the last read-back (the end of the last step or
@@ -550,10 +554,11 @@ class JSBSimModel(FlightModel):
         flown = self._logged_flown
         if not self.backend.engaged or flown is None:
             raise RuntimeError("JSBSimModel.reset() must be called before use")
+        rows = flown.T.copy()  # one copy; its rows are the columns
         columns: dict[str, np.ndarray] = {
-            "flown_u_mps": flown[:, 0].copy(),
-            "flown_omega_elevation_radps": flown[:, 1].copy(),
-            "flown_omega_azimuth_radps": flown[:, 2].copy(),
+            "flown_u_mps": rows[0],
+            "flown_omega_elevation_radps": rows[1],
+            "flown_omega_azimuth_radps": rows[2],
         }
         columns.update(zip(_AIM_COLUMNS, self.backend.aims(), strict=True))
         return columns
