@@ -243,3 +243,28 @@ def test_python_backend_runs_with_numba_jit_disabled() -> None:
 def test_the_backend_is_the_compiled_one() -> None:
     model = JSBSimModel([load_profile("c172p")], ORIGIN, autopilot_backend="python")
     assert isinstance(model.backend, PythonAutopilots)
+
+
+def test_every_engine_gets_the_throttle_and_each_aircraft_its_commands() -> None:
+    """A mixed fleet (two-engine 737, one-engine c172p): the surface properties hold the
+    kernel's last commands of their own aircraft, every engine the throttle."""
+    profiles = [load_profile("737"), load_profile("c172p")]
+    model = JSBSimModel(profiles, ORIGIN, autopilot_backend="python")
+    speeds = np.array([p.envelope.cruise_speed_mps for p in profiles])
+    alts = np.array([p.envelope.reference_alt_m for p in profiles]) - ORIGIN.h0_m
+    model.reset(
+        FleetState(np.column_stack([[0.0, 5000.0], [0.0, 0.0], -alts]), np.zeros((2, 3)), speeds)
+    )
+    model.step(Commands(speeds + 3.0, np.tile([0.0, 0.01, 0.02], (2, 1))), 1.0)
+    assert isinstance(model.backend, PythonAutopilots)
+    fleet = model.backend.fleet
+    assert fleet is not None
+    for i, ac in enumerate(model.aircraft):
+        fdm = ac.fdm
+        elevator, aileron, rudder, throttle = fleet.commands[i]
+        assert fdm["fcs/elevator-cmd-norm"] == elevator
+        assert fdm["fcs/aileron-cmd-norm"] == aileron
+        assert fdm["fcs/rudder-cmd-norm"] == rudder
+        for e in range(ac.n_engines):
+            assert fdm[f"fcs/throttle-cmd-norm[{e}]"] == throttle
+    assert model.aircraft[0].n_engines == 2

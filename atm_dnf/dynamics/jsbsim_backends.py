@@ -337,6 +337,7 @@ class PythonAutopilots(AutopilotBackend):
         self._runs: list[Callable[[], bool]] = []
         self._setters: list[Callable[[float], object]] = []
         self._write_index = np.zeros(0, dtype=np.int64)  # commands.ravel() -> setters
+        self._write_in_order = False  # the index is 0, 1, 2, ...
         self._targets = np.zeros((0, 3))
         self._airframes = np.zeros((0, N_AIRFRAME))
         self._columns = airframe_columns()
@@ -365,6 +366,8 @@ class PythonAutopilots(AutopilotBackend):
             [i * N_COMMANDS + c for i, ac in enumerate(aircraft) for c in ac.command_columns],
             dtype=np.int64,
         )
+        # single-engine fleets write the commands table as it is, in its order
+        self._write_in_order = np.array_equal(self._write_index, np.arange(n * N_COMMANDS))
         self._targets = np.zeros((n, 3))
         self._airframes = np.zeros((n, N_AIRFRAME))
         self._tick = 0
@@ -390,7 +393,11 @@ class PythonAutopilots(AutopilotBackend):
                     values = self.read()  # between the frames of a step: read and check
                 fleet_airframes(values, self._columns, self._frame_parameters, self._airframes)
                 commands = fleet.update(self._targets, self._airframes, self._dt_s)
-                flat = commands.ravel()[self._write_index].tolist()
+                flat = (
+                    commands.ravel()
+                    if self._write_in_order
+                    else commands.ravel()[self._write_index]
+                ).tolist()
                 for set_value, value in zip(self._setters, flat, strict=True):
                     set_value(value)
                 self._updated = True
