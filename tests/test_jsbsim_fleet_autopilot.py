@@ -15,6 +15,7 @@ the backend runs with ``NUMBA_DISABLE_JIT=1``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -26,12 +27,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from atm_dnf.dynamics.base import FlightModelFailure
 from atm_dnf.dynamics.jsbsim_backends import (
     AutopilotAims,
     AutopilotBackend,
     AutopilotSetup,
+    CheckFleet,
     PythonAutopilots,
-    ReadFleet,
     airframe_of,
 )
 from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, JSBSimAircraft, sample_of
@@ -61,8 +63,8 @@ class ObjectAutopilots(AutopilotBackend):
     installs_system = False
     position_feedback = True
 
-    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
-        super().__init__(frames_per_update, frame, read)
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, check: CheckFleet) -> None:
+        super().__init__(frames_per_update, frame, check)
         self.autopilots: list[Autopilot] = []
         self._aircraft: list[JSBSimAircraft] = []
         self._targets: list[Targets] = []
@@ -95,7 +97,10 @@ class ObjectAutopilots(AutopilotBackend):
         dt_s = self.frames_per_update / JSBSIM_HZ
         for k in range(n_frames):
             if self._tick % self.frames_per_update == 0:
-                rows = (values if k == 0 else self.read())[:, :14].tolist()
+                if k > 0:  # read and check between the frames of a step
+                    values = np.array([ac.read() for ac in self._aircraft])
+                    self.check_read(values)
+                rows = values[:, :14].tolist()
                 for ac, ap, target, row in zip(
                     self._aircraft, self.autopilots, self._targets, rows, strict=True
                 ):
@@ -159,7 +164,7 @@ def fly(backend: str | None, position_feedback: bool, duration_s: float = 60.0) 
     )
     if backend == "oracle":
         model.backend = ObjectAutopilots(
-            model.backend.frames_per_update, model._fast_frame, model._read_fleet
+            model.backend.frames_per_update, model._fast_frame, model._check_fleet
         )
     start = FleetState(
         np.array([[0.0, 0.0, 0.0], [0.0, 3000.0, -50.0], [2000.0, 0.0, 30.0]]),
@@ -268,3 +273,45 @@ def test_every_engine_gets_the_throttle_and_each_aircraft_its_commands() -> None
         for e in range(ac.n_engines):
             assert fdm[f"fcs/throttle-cmd-norm[{e}]"] == throttle
     assert model.aircraft[0].n_engines == 2
+
+
+@pytest.mark.parametrize(
+    ("gains", "command", "origin_alt_m", "kind", "agent"),
+    [
+        ({"bank_kp": -3.5, "bank_kd": -0.7}, (50.0, 0.0, 0.05), 1500.0, "loss_of_control", 1),
+        ({}, (50.0, -1.0, 0.0), 80.0, "ground_contact", 0),  # both: the first
+    ],
+)
+def test_failures_are_met_where_the_autopilot_package_meets_them(
+    gains: dict[str, float],
+    command: tuple[float, float, float],
+    origin_alt_m: float,
+    kind: str,
+    agent: int,
+) -> None:
+    """Steps of 0.5 s (six autopilot updates, five reads between frames): the same
+    failure, of the same aircraft, with the same message, after the same steps."""
+    failures = []
+    for backend in ("oracle", "compiled"):
+        c172p = load_profile("c172p")
+        broken = dataclasses.replace(c172p, gains=dataclasses.replace(c172p.gains, **gains))
+        model = JSBSimModel(
+            [c172p, broken], LocalFrame(37.62, -122.38, origin_alt_m), autopilot_backend="python"
+        )
+        if backend == "oracle":
+            model.backend = ObjectAutopilots(
+                model.backend.frames_per_update, model._fast_frame, model._check_fleet
+            )
+        model.reset(
+            FleetState(
+                np.array([[0.0, 0.0, 0.0], [0.0, 3000.0, 0.0]]), np.zeros((2, 3)), np.full(2, 50.0)
+            )
+        )
+        u, el, az = command
+        steps = 0
+        with pytest.raises(FlightModelFailure) as info:
+            for steps in range(240):  # noqa: B007 (read after the loop)
+                model.step(Commands(np.full(2, u), np.tile([0.0, el, az], (2, 1))), 0.5)
+        failures.append((info.value.kind, info.value.agent, info.value.detail, steps))
+    assert failures[0] == failures[1]
+    assert failures[0][0] == kind and failures[0][1] == agent

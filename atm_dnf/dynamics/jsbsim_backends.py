@@ -58,9 +58,9 @@ from atm_dnf.units import ft_to_m
 from autopilot import AirframeState, AutopilotGains, AutopilotLimits, TrimPoint
 from autopilot.pid import wrap_pi
 
-#: Reads every aircraft's current FdmSample values and checks them for failures (the
-#: model's): an (N, len(FdmSample._fields)) array in FdmSample's field order.
-ReadFleet = Callable[[], FloatArray]
+#: Checks a read of every aircraft's FdmSample fields, shape (N, len(FdmSample._fields))
+#: in their order, for failures (the model's; raises FlightModelFailure).
+CheckFleet = Callable[[FloatArray], None]
 
 
 @dataclass(frozen=True)
@@ -135,9 +135,9 @@ class AutopilotBackend(ABC):
         JSBSim frames per autopilot update (120 / autopilot_hz).
     frame : FastLocalFrame
         The scenario's local frame (for the airframe states).
-    read : callable
-        Reads and checks every aircraft's sample (for a backend that needs the
-        state between the frames of a step).
+    check : callable
+        Checks a read of every aircraft's FdmSample fields for failures (for a
+        backend that reads the state between the frames of a step).
     """
 
     #: The ``autopilot_backend`` name.
@@ -151,10 +151,10 @@ class AutopilotBackend(ABC):
     #: non-finite flag.
     readback_properties: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, check: CheckFleet) -> None:
         self.frames_per_update = frames_per_update
         self.frame = frame
-        self.read = read
+        self.check_read = check
 
     @property
     @abstractmethod
@@ -224,8 +224,8 @@ class SystemAutopilots(AutopilotBackend):
     position_feedback = False
     readback_properties = ("atm-ap/diag/non-finite", "atm-ap/diag/envelope-saturated")
 
-    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
-        super().__init__(frames_per_update, frame, read)
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, check: CheckFleet) -> None:
+        super().__init__(frames_per_update, frame, check)
         self.systems: list[AutopilotSystem] = []
         self._runs: list[Callable[[], bool]] = []
         self._set_targets: list[Callable[[float], object]] = []
@@ -317,12 +317,15 @@ class PythonAutopilots(AutopilotBackend):
     Before every ``frames_per_update``-th frame counted from the engagement, one
     compiled call (:func:`~atm_dnf.dynamics.autopilot_kernels.fleet_update`) updates
     every aircraft's autopilot from the fleet's read-back (the values the model read
-    at the end of the last step, or, between the frames of a step, a fresh read
-    through ``read``, which also checks for failures), and the elevator, aileron,
-    rudder and throttle go out through one flat list of cached property setters.
-    Between two updates each aircraft flies its frames in a row (the aircraft do not
-    interact within a step: the same states bit for bit as frame by frame across
-    the fleet). The controller state lives in (N, k) tables
+    at the end of the last step, or, between the frames of a step, the backend's own
+    read, checked for failures by ``check``), and the elevator, aileron, rudder and
+    throttle go out through one flat list of cached property setters. Between two
+    updates each aircraft flies its frames in a row (the aircraft do not interact
+    within a step: the same states bit for bit as frame by frame across the fleet),
+    and when an update follows within the step, its 14 properties are read right
+    after its frames, while its FDM is still in the caches (a read after the whole
+    fleet has flown cost about 30 us more per update for 4 c172p). The controller
+    state lives in (N, k) tables
     (:class:`~atm_dnf.dynamics.autopilot_kernels.FleetAutopilot`); the laws equal
     :class:`autopilot.Autopilot`'s (``tests/test_autopilot_kernels.py``).
     """
@@ -331,10 +334,11 @@ class PythonAutopilots(AutopilotBackend):
     installs_system = False
     position_feedback = True
 
-    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
-        super().__init__(frames_per_update, frame, read)
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, check: CheckFleet) -> None:
+        super().__init__(frames_per_update, frame, check)
         self.fleet: FleetAutopilot | None = None
         self._runs: list[Callable[[], bool]] = []
+        self._getters: list[list[Callable[[], float]]] = []  # per aircraft, FdmSample order
         self._setters: list[Callable[[float], object]] = []
         self._write_index = np.zeros(0, dtype=np.int64)  # commands.ravel() -> setters
         self._write_in_order = False  # the index is 0, 1, 2, ...
@@ -361,6 +365,7 @@ class PythonAutopilots(AutopilotBackend):
         fleet.reset(np.array([airframe_row(a) for a in airframes], dtype=float).reshape(n, -1))
         self.fleet = fleet
         self._runs = [ac.run for ac in aircraft]
+        self._getters = [list(ac.getters) for ac in aircraft]
         self._setters = [s for ac in aircraft for s in ac.command_setters]
         self._write_index = np.array(
             [i * N_COMMANDS + c for i, ac in enumerate(aircraft) for c in ac.command_columns],
@@ -385,12 +390,13 @@ class PythonAutopilots(AutopilotBackend):
         if fleet is None:
             raise RuntimeError("PythonAutopilots.fly before engage")
         per_update = self.frames_per_update
+        n = len(self._runs)
         done = 0
         while done < n_frames:
             phase = self._tick % per_update
             if phase == 0:
                 if done > 0:
-                    values = self.read()  # between the frames of a step: read and check
+                    self.check_read(values)  # read between the frames of this step
                 fleet_airframes(values, self._columns, self._frame_parameters, self._airframes)
                 commands = fleet.update(self._targets, self._airframes, self._dt_s)
                 flat = (
@@ -402,9 +408,17 @@ class PythonAutopilots(AutopilotBackend):
                     set_value(value)
                 self._updated = True
             frames = min(per_update - phase, n_frames - done)
-            for run in self._runs:
-                for _ in range(frames):
-                    run()
+            if done + frames < n_frames:  # an update follows within the step: read
+                row: list[float] = []
+                for run, getters in zip(self._runs, self._getters, strict=True):
+                    for _ in range(frames):
+                        run()
+                    row += [get() for get in getters]
+                values = np.array(row).reshape(n, -1)
+            else:
+                for run in self._runs:
+                    for _ in range(frames):
+                        run()
             self._tick += frames
             done += frames
 
@@ -435,6 +449,7 @@ class PythonAutopilots(AutopilotBackend):
     def close(self) -> None:
         self.fleet = None
         self._runs = []
+        self._getters = []
         self._setters = []
 
 

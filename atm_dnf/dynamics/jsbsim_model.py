@@ -250,7 +250,7 @@ class JSBSimModel(FlightModel):
         )
         #: Where the autopilots run (the strategy named by ``autopilot_backend``).
         self.backend: AutopilotBackend = BACKENDS[self.autopilot_backend](
-            JSBSIM_HZ // autopilot_hz, self._fast_frame, self._read_fleet
+            JSBSIM_HZ // autopilot_hz, self._fast_frame, self._check_fleet
         )
         self.aircraft: list[JSBSimAircraft] = []
         self.trim_log: list[str] = []
@@ -259,8 +259,7 @@ class JSBSimModel(FlightModel):
         self._getters: list[Callable[[], float]] = []
         self._width = _N_FIELDS + len(self.backend.readback_properties)
         self._columns = readback_columns(_N_FIELDS if self.backend.readback_properties else -1)
-        # The Python autopilot's read between frames: the FdmSample fields only.
-        self._sample_getters: list[Callable[[], float]] = []
+        # The check of the Python autopilot's read between frames (FdmSample fields only).
         self._sample_columns = readback_columns(-1)
         self._scratch_table = np.empty((self.n_agents, 7))
         self._frame_parameters = frame_parameters(self._fast_frame)
@@ -407,7 +406,6 @@ class JSBSimModel(FlightModel):
             for i, ac in enumerate(self.aircraft)
             for g in (*ac.getters, *flags[i * n_flags : (i + 1) * n_flags])
         ]
-        self._sample_getters = [g for ac in self.aircraft for g in ac.getters]
         table = self._read_state()
         state = FleetState(
             table[:, 0:3], table[:, 3:6], table[:, 6], initial.active.copy(), self._body_rates()
@@ -508,16 +506,15 @@ class JSBSimModel(FlightModel):
         the reset), built on demand: the per-step path keeps the values as one array."""
         return [sample_of(row) for row in self._values[:, :_N_FIELDS].tolist()]
 
-    def _read_fleet(self) -> FloatArray:
-        """Read every aircraft's FdmSample fields once and check them for failures
-        (raises FlightModelFailure); the Python autopilot's read between the frames of
-        a step. Returns the values, shape (N, len(FdmSample._fields)).
+    def _check_fleet(self, values: FloatArray) -> None:
+        """Check a read of every aircraft's FdmSample fields, shape (N, len(FdmSample._fields)),
+        for failures (raises FlightModelFailure); the Python autopilot's read between the
+        frames of a step.
 
-        One flat read of the cached getters and the compiled test of
-        :func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback` (its table is not
-        used); a flagged aircraft goes through the exact checks, as in :meth:`_read_state`.
+        The compiled test of :func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback` (its
+        table is not used); a flagged aircraft goes through the exact checks, as in
+        :meth:`_read_state`.
         """
-        values = np.array([g() for g in self._sample_getters]).reshape(self.n_agents, _N_FIELDS)
         suspect = fleet_readback(
             values,
             _N_FIELDS,
@@ -529,7 +526,6 @@ class JSBSimModel(FlightModel):
         if suspect >= 0:
             self.backend.check()
             check_samples([sample_of(row) for row in values.tolist()], self._thresholds)
-        return values
 
     # --- diagnostics --------------------------------------------------------------------
 
