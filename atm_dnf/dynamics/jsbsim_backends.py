@@ -323,9 +323,10 @@ class PythonAutopilots(AutopilotBackend):
     updates each aircraft flies its frames in a row (the aircraft do not interact
     within a step: the same states bit for bit as frame by frame across the fleet),
     and when an update follows within the step, its 14 properties are read right
-    after its frames, while its FDM is still in the caches (a read after the whole
-    fleet has flown cost about 30 us more per update for 4 c172p). The controller
-    state lives in (N, k) tables
+    after its frames, while its FDM is still in the caches (against one read after
+    the whole fleet has flown, alternating runs: 4 c172p 0.313 -> 0.307 s, 16 c172p
+    1.31 -> 1.19 s of the 60 s benchmark run). The controller state lives in (N, k)
+    tables
     (:class:`~atm_dnf.dynamics.autopilot_kernels.FleetAutopilot`); the laws equal
     :class:`autopilot.Autopilot`'s (``tests/test_autopilot_kernels.py``).
     """
