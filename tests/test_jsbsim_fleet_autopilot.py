@@ -34,6 +34,7 @@ from atm_dnf.dynamics.jsbsim_backends import (
     AutopilotSetup,
     CheckFleet,
     PythonAutopilots,
+    Readback,
     airframe_of,
 )
 from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, JSBSimAircraft, sample_of
@@ -93,7 +94,7 @@ class ObjectAutopilots(AutopilotBackend):
     def set_targets(self, targets: FloatArray) -> None:
         self._targets = [Targets(*row) for row in targets.tolist()]
 
-    def fly(self, n_frames: int, values: FloatArray) -> None:
+    def fly(self, n_frames: int, values: FloatArray, readback: Readback) -> FloatArray:
         dt_s = self.frames_per_update / JSBSIM_HZ
         for k in range(n_frames):
             if self._tick % self.frames_per_update == 0:
@@ -110,6 +111,7 @@ class ObjectAutopilots(AutopilotBackend):
             for ac in self._aircraft:
                 ac.run()
             self._tick += 1
+        return np.array([ac.read() for ac in self._aircraft])
 
     def envelope_saturated(self, readback: FloatArray) -> BoolArray | None:
         if not self._updated:

@@ -4,9 +4,11 @@
 :class:`AutopilotBackend` for its N aircraft and calls it at four points:
 ``engage`` after the trims, ``set_targets`` once per held command, ``fly`` for
 the JSBSim frames of every step, and ``envelope_saturated`` / ``aims`` for the
-saturation flags and the logged diagnostics; the model reads a backend's
-``readback_properties`` (per aircraft, through ``readback_getters``) together
-with the aircraft's state at the end of every step. The two strategies:
+saturation flags and the logged diagnostics. ``fly`` also reads every aircraft's
+state at the end of the step (its FdmSample fields and the backend's
+``readback_properties``, through getters the model makes with
+``readback_getters``), each aircraft right after its last frame, while its FDM is
+still in the caches. The two strategies:
 
 - :class:`SystemAutopilots` (``autopilot_backend = "jsbsim"``, the default):
   the laws as a JSBSim system (:mod:`atm_dnf.dynamics.jsbsim_autopilot`),
@@ -61,6 +63,9 @@ from autopilot.pid import wrap_pi
 #: Checks a read of every aircraft's FdmSample fields, shape (N, len(FdmSample._fields))
 #: in their order, for failures (the model's; raises FlightModelFailure).
 CheckFleet = Callable[[FloatArray], None]
+#: Per aircraft, the getters of its read-back row (FdmSample fields, then the backend's
+#: ``readback_properties``).
+Readback = Sequence[Sequence[Callable[[], float]]]
 
 
 @dataclass(frozen=True)
@@ -178,12 +183,25 @@ class AutopilotBackend(ABC):
         """
 
     @abstractmethod
-    def fly(self, n_frames: int, values: FloatArray) -> None:
+    def fly(self, n_frames: int, values: FloatArray, readback: Readback) -> FloatArray:
         """Run ``n_frames`` JSBSim frames of every aircraft with the autopilots in them.
 
-        ``values`` is the model's last read-back, shape (N, K): every aircraft's
-        current FdmSample fields (in their order, read and checked by the model),
-        then its :data:`readback_properties`.
+        Parameters
+        ----------
+        n_frames : int
+            JSBSim frames (>= 1).
+        values : ndarray, shape (N, K)
+            The model's last read-back: every aircraft's current FdmSample fields
+            (in their order, read and checked by the model), then its
+            :data:`readback_properties`.
+        readback : sequence of N sequences of K getters
+            The getters of a read-back row, aircraft by aircraft.
+
+        Returns
+        -------
+        ndarray, shape (N, K)
+            The read-back after the frames (not checked: the model checks it), each
+            aircraft read right after its last frame.
         """
 
     def check(self) -> None:
@@ -266,13 +284,17 @@ class SystemAutopilots(AutopilotBackend):
         for set_value, value in zip(self._set_targets, targets.ravel().tolist(), strict=True):
             set_value(value)
 
-    def fly(self, n_frames: int, values: FloatArray) -> None:
+    def fly(self, n_frames: int, values: FloatArray, readback: Readback) -> FloatArray:
         # Aircraft by aircraft: the aircraft do not interact within a step, so each FDM
         # flies its frames in a row while its data is in the caches (same states bit for
-        # bit as frame by frame; for 16 c172p the frames cost a third less, README).
-        for run in self._runs:
+        # bit as frame by frame; for 16 c172p the frames cost a third less, README), and
+        # is read right after them.
+        row: list[float] = []
+        for run, getters in zip(self._runs, readback, strict=True):
             for _ in range(n_frames):
                 run()
+            row += [get() for get in getters]
+        return np.array(row).reshape(len(self._runs), -1)
 
     def check(self) -> None:
         for i, system in enumerate(self.systems):
@@ -339,7 +361,6 @@ class PythonAutopilots(AutopilotBackend):
         super().__init__(frames_per_update, frame, check)
         self.fleet: FleetAutopilot | None = None
         self._runs: list[Callable[[], bool]] = []
-        self._getters: list[list[Callable[[], float]]] = []  # per aircraft, FdmSample order
         self._setters: list[Callable[[float], object]] = []
         self._write_index = np.zeros(0, dtype=np.int64)  # commands.ravel() -> setters
         self._write_in_order = False  # the index is 0, 1, 2, ...
@@ -366,7 +387,6 @@ class PythonAutopilots(AutopilotBackend):
         fleet.reset(np.array([airframe_row(a) for a in airframes], dtype=float).reshape(n, -1))
         self.fleet = fleet
         self._runs = [ac.run for ac in aircraft]
-        self._getters = [list(ac.getters) for ac in aircraft]
         self._setters = [s for ac in aircraft for s in ac.command_setters]
         self._write_index = np.array(
             [i * N_COMMANDS + c for i, ac in enumerate(aircraft) for c in ac.command_columns],
@@ -386,7 +406,7 @@ class PythonAutopilots(AutopilotBackend):
             )
         self._targets = targets
 
-    def fly(self, n_frames: int, values: FloatArray) -> None:
+    def fly(self, n_frames: int, values: FloatArray, readback: Readback) -> FloatArray:
         fleet = self.fleet
         if fleet is None:
             raise RuntimeError("PythonAutopilots.fly before engage")
@@ -408,20 +428,18 @@ class PythonAutopilots(AutopilotBackend):
                 for set_value, value in zip(self._setters, flat, strict=True):
                     set_value(value)
                 self._updated = True
+            # Each aircraft's frames up to the next update or the end of the step, then
+            # its read (for the update or for the model).
             frames = min(per_update - phase, n_frames - done)
-            if done + frames < n_frames:  # an update follows within the step: read
-                row: list[float] = []
-                for run, getters in zip(self._runs, self._getters, strict=True):
-                    for _ in range(frames):
-                        run()
-                    row += [get() for get in getters]
-                values = np.array(row).reshape(n, -1)
-            else:
-                for run in self._runs:
-                    for _ in range(frames):
-                        run()
+            row: list[float] = []
+            for run, getters in zip(self._runs, readback, strict=True):
+                for _ in range(frames):
+                    run()
+                row += [get() for get in getters]
+            values = np.array(row).reshape(n, -1)
             self._tick += frames
             done += frames
+        return values
 
     def envelope_saturated(self, readback: FloatArray) -> BoolArray | None:
         if not self._updated or self.fleet is None:
@@ -450,7 +468,6 @@ class PythonAutopilots(AutopilotBackend):
     def close(self) -> None:
         self.fleet = None
         self._runs = []
-        self._getters = []
         self._setters = []
 
 

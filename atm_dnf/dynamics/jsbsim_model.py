@@ -255,8 +255,8 @@ class JSBSimModel(FlightModel):
         self.aircraft: list[JSBSimAircraft] = []
         self.trim_log: list[str] = []
         # The end-of-step read-back: every aircraft's FdmSample properties, then its
-        # autopilot's read-back flags, as one flat list of getters (made at the reset).
-        self._getters: list[Callable[[], float]] = []
+        # autopilot's read-back flags, one list of getters per aircraft (made at the reset).
+        self._readback: list[list[Callable[[], float]]] = []
         self._width = _N_FIELDS + len(self.backend.readback_properties)
         self._columns = readback_columns(_N_FIELDS if self.backend.readback_properties else -1)
         # The check of the Python autopilot's read between frames (FdmSample fields only).
@@ -401,12 +401,15 @@ class JSBSimModel(FlightModel):
         backend.engage(self.aircraft, setups, [airframe_of(s, self._fast_frame) for s in samples])
         flags = backend.readback_getters()
         n_flags = len(backend.readback_properties)
-        self._getters = [
-            g
+        self._readback = [
+            [*ac.getters, *flags[i * n_flags : (i + 1) * n_flags]]
             for i, ac in enumerate(self.aircraft)
-            for g in (*ac.getters, *flags[i * n_flags : (i + 1) * n_flags])
         ]
-        table = self._read_state()
+        table = self._read_state(
+            np.array([g() for getters in self._readback for g in getters]).reshape(
+                self.n_agents, self._width
+            )
+        )
         state = FleetState(
             table[:, 0:3], table[:, 3:6], table[:, 6], initial.active.copy(), self._body_rates()
         )
@@ -459,8 +462,7 @@ class JSBSimModel(FlightModel):
         """Fly the held command for the accepted step; ``last_saturated`` is True where
         an envelope limit shaped the command flown during it."""
         backend = self.backend
-        backend.fly(self._n_frames, self._values)
-        table = self._read_state()
+        table = self._read_state(backend.fly(self._n_frames, self._values, self._readback))
         self._logged_flown = self._held_flown
         # The latest autopilot update governs every JSBSim step until the next one.
         env_saturated = backend.envelope_saturated(self._values[:, _N_FIELDS:])
@@ -474,17 +476,18 @@ class JSBSimModel(FlightModel):
             table[:, 0:3], table[:, 3:6], table[:, 6], self.state.active.copy(), self._body_rates()
         )
 
-    def _read_state(self) -> FloatArray:
-        """Read every aircraft once, check it; the FleetState table, shape (N, 7).
+    def _read_state(self, values: FloatArray) -> FloatArray:
+        """Keep and check a read of every aircraft; the FleetState table, shape (N, 7).
 
-        One flat read of every getter into ``self._values`` (N, K), one compiled
-        pass (:func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback`) for the
-        NED position, the velocity angles, the airspeed [m/s] and the failure
-        test; an aircraft it flags goes through the exact checks, which raise
+        ``values`` (N, K), the FdmSample fields and the backend's read-back flags of
+        every aircraft (read by the backend's ``fly`` after the frames, or at the
+        reset), becomes ``self._values``; one compiled pass
+        (:func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback`) gives the NED
+        position, the velocity angles, the airspeed [m/s] and the failure test; an
+        aircraft it flags goes through the exact checks, which raise
         :class:`FlightModelFailure` naming the failure.
         """
         n = self.n_agents
-        values = np.array([g() for g in self._getters]).reshape(n, self._width)
         self._values = values
         table = np.empty((n, 7))
         suspect = fleet_readback(
