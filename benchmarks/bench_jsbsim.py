@@ -39,7 +39,10 @@ backend) and ``python_autopilot_over_bare`` (the Python backend), each also
 ``flight_model_s``, ``jsbsim_frames_s``, ``model_wrapper_s``, ``load_and_trim_s`` and the
 Python backend's ``python_autopilot_planner_s``, ``python_autopilot_flight_model_s``,
 ``python_autopilot_fly_s``, ``python_autopilot_wrapper_s``,
-``python_autopilot_load_and_trim_s``.
+``python_autopilot_load_and_trim_s``; the ratios of the minima over the repeats (the least
+disturbed runs) ``coupled_over_bare_of_minima`` and ``python_autopilot_over_bare_of_minima``;
+every repeat's times ``bare_s_per_repeat``, ``coupled_s_per_repeat``,
+``coupled_python_autopilot_s_per_repeat``.
 
 Run: ``.venv/bin/python benchmarks/bench_jsbsim.py [--quick] [--sizes 1 4 16]
 [--physics-hz 10] [--repeats 5] [--no-frames] [--json PATH]``.
@@ -347,6 +350,13 @@ def main(argv: list[str] | None = None) -> int:
                     "python_autopilot_wrapper_s": split["python"]["wrapper"],
                     "python_autopilot_load_and_trim_s": split["python"]["load_and_trim"],
                     "python_autopilot_over_bare_per_repeat": ratio_py,
+                    # the least disturbed runs: minima over the repeats
+                    "coupled_over_bare_of_minima": min(t.total for t in runs["jsbsim"]) / min(bare),
+                    "python_autopilot_over_bare_of_minima": min(t.total for t in runs["python"])
+                    / min(bare),
+                    "bare_s_per_repeat": bare,
+                    "coupled_s_per_repeat": [t.total for t in runs["jsbsim"]],
+                    "coupled_python_autopilot_s_per_repeat": [t.total for t in runs["python"]],
                     "status": status,
                     "python_autopilot_status": status_py,
                 }
@@ -355,7 +365,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"physics {physics_hz} Hz, N={n}: bare {b:.2f} s "
                 f"(aircraft by aircraft {b_ac:.2f} s), "
                 f"coupled {c:.2f} s ({c / b:.2f}x; {c / b_ac:.2f}x), "
-                f"with the Python autopilot {c_py:.2f} s ({c_py / b:.2f}x)",
+                f"with the Python autopilot {c_py:.2f} s ({c_py / b:.2f}x); ratios of the "
+                f"minima {rows[-1]['coupled_over_bare_of_minima']:.2f}x and "
+                f"{rows[-1]['python_autopilot_over_bare_of_minima']:.2f}x",
                 file=sys.stderr,
                 flush=True,
             )
