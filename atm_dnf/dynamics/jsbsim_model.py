@@ -11,18 +11,20 @@ two strategies of :mod:`atm_dnf.dynamics.jsbsim_backends`:
   executed by JSBSim inside ``run()`` of the frames ``k % (120 / autopilot_hz)
   == 0`` (k counted from the reset). Python sets three targets per aircraft
   when a new command arrives and reads the state at the end of each step.
-- ``autopilot_backend = "python"``: :class:`autopilot.Autopilot` runs in Python
+- ``autopilot_backend = "python"``: the laws of :class:`autopilot.Autopilot`,
+  compiled for the whole fleet (:mod:`atm_dnf.dynamics.autopilot_kernels`), run
   before the JSBSim frames ``k % (120 / autopilot_hz) == 0``, reading the
-  airframe state and writing the surface commands itself. It is the reference
-  the system is tested equal to, and the only one with position feedback.
+  airframe states and writing the surface commands itself. Its laws are the
+  reference the system is tested equal to; the only backend with position feedback.
 
 The model implements :class:`~atm_dnf.dynamics.base.FlightModel`'s hooks:
 ``_hold`` clips each new command to the envelope's static limits as one (N, 3)
 table (one compiled call) and hands the targets to the backend, ``_check_step``
-accepts whole JSBSim periods, ``_advance`` flies the frames, reads every aircraft
-once (its :class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample` properties and its
-autopilot's read-back flags, one flat list of getters) and turns the values into
-the FleetState and the failure test in one compiled pass
+accepts whole JSBSim periods, ``_advance`` has the backend fly the frames and read
+every aircraft once after its last frame (its
+:class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample` properties and its autopilot's
+read-back flags, a list of getters per aircraft) and turns the values into the
+FleetState and the failure test in one compiled pass
 (:mod:`atm_dnf.dynamics.jsbsim_readback`); an aircraft it flags is checked again
 by :mod:`atm_dnf.dynamics.jsbsim_failures`, which names the failure.
 
