@@ -348,9 +348,8 @@ class PythonAutopilots(AutopilotBackend):
     after its frames, while its FDM is still in the caches (against one read after
     the whole fleet has flown, alternating runs: 4 c172p 0.313 -> 0.307 s, 16 c172p
     1.31 -> 1.19 s of the 60 s benchmark run). The controller state lives in (N, k)
-    tables
-    (:class:`~atm_dnf.dynamics.autopilot_kernels.FleetAutopilot`); the laws equal
-    :class:`autopilot.Autopilot`'s (``tests/test_autopilot_kernels.py``).
+    tables (:class:`~atm_dnf.dynamics.autopilot_kernels.FleetAutopilot`); the laws
+    equal :class:`autopilot.Autopilot`'s (``tests/test_autopilot_kernels.py``).
     """
 
     name = "python"
