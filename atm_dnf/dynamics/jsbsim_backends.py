@@ -4,19 +4,23 @@
 :class:`AutopilotBackend` for its N aircraft and calls it at four points:
 ``engage`` after the trims, ``set_targets`` once per held command, ``fly`` for
 the JSBSim frames of every step, and ``envelope_saturated`` / ``aims`` for the
-saturation flags and the logged diagnostics; the model reads a backend's
-``readback_properties`` (per aircraft, through ``readback_getters``) together
-with the aircraft's state at the end of every step. The two strategies:
+saturation flags and the logged diagnostics. ``fly`` also reads every aircraft's
+state at the end of the step (its FdmSample fields and the backend's
+``readback_properties``, through getters the model makes with
+``readback_getters``), each aircraft right after its last frame, while its FDM is
+still in the caches. The two strategies:
 
 - :class:`SystemAutopilots` (``autopilot_backend = "jsbsim"``, the default):
   the laws as a JSBSim system (:mod:`atm_dnf.dynamics.jsbsim_autopilot`),
   executed by JSBSim inside ``run()``; ``fly`` only calls ``run()``, aircraft by
   aircraft; its non-finite and envelope flags come with the read-back.
-- :class:`PythonAutopilots` (``autopilot_backend = "python"``): one
-  :class:`autopilot.Autopilot` per aircraft, run before every
-  ``frames_per_update``-th frame counted from the engagement, reading the
-  airframe and writing the surface commands itself. It is the reference the
-  system is tested equal to, and the only one with position feedback.
+- :class:`PythonAutopilots` (``autopilot_backend = "python"``): the laws of
+  :mod:`autopilot`, compiled for the whole fleet
+  (:mod:`atm_dnf.dynamics.autopilot_kernels`), run before every
+  ``frames_per_update``-th frame counted from the engagement, reading the fleet's
+  airframes and writing the surface commands itself. Its laws equal
+  :class:`autopilot.Autopilot`'s, the reference the system is tested equal to; it
+  is the only backend with position feedback.
 """
 
 from __future__ import annotations
@@ -24,11 +28,24 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from itertools import chain
 from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from atm_dnf.dynamics.autopilot_kernels import (
+    D_BANK_CMD,
+    D_CONTROL_SATURATED,
+    D_COURSE_REF,
+    D_CROSS_TRACK,
+    D_ENVELOPE_SATURATED,
+    D_GAMMA_REF,
+    D_HEIGHT_ERROR,
+    D_SPEED_REF,
+    N_AIRFRAME,
+    N_COMMANDS,
+    FleetAutopilot,
+    airframe_row,
+)
 from atm_dnf.dynamics.base import FlightModelFailure
 from atm_dnf.dynamics.jsbsim_autopilot import (
     TARGET_PROPERTIES,
@@ -36,14 +53,19 @@ from atm_dnf.dynamics.jsbsim_autopilot import (
     AutopilotSystem,
 )
 from atm_dnf.dynamics.jsbsim_fdm import JSBSIM_HZ, FdmSample, JSBSimAircraft
+from atm_dnf.dynamics.jsbsim_readback import airframe_columns, fleet_airframes, frame_parameters
 from atm_dnf.geodesy import FastLocalFrame
 from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.units import ft_to_m
-from autopilot import AirframeState, Autopilot, AutopilotGains, AutopilotLimits, Targets, TrimPoint
+from autopilot import AirframeState, AutopilotGains, AutopilotLimits, TrimPoint
 from autopilot.pid import wrap_pi
 
-#: Reads every aircraft's current FdmSample and checks it for failures (the model's).
-ReadFleet = Callable[[], list[FdmSample]]
+#: Checks a read of every aircraft's FdmSample fields, shape (N, len(FdmSample._fields))
+#: in their order, for failures (the model's; raises FlightModelFailure).
+CheckFleet = Callable[[FloatArray], None]
+#: Per aircraft, the getters of its read-back row (FdmSample fields, then the backend's
+#: ``readback_properties``).
+Readback = Sequence[Sequence[Callable[[], float]]]
 
 
 @dataclass(frozen=True)
@@ -118,9 +140,9 @@ class AutopilotBackend(ABC):
         JSBSim frames per autopilot update (120 / autopilot_hz).
     frame : FastLocalFrame
         The scenario's local frame (for the airframe states).
-    read : callable
-        Reads and checks every aircraft's sample (for a backend that needs the
-        state between the frames of a step).
+    check : callable
+        Checks a read of every aircraft's FdmSample fields for failures (for a
+        backend that reads the state between the frames of a step).
     """
 
     #: The ``autopilot_backend`` name.
@@ -129,17 +151,15 @@ class AutopilotBackend(ABC):
     installs_system: ClassVar[bool]
     #: Whether it implements the gains' ``position_feedback``.
     position_feedback: ClassVar[bool]
-    #: Whether :meth:`fly` uses its ``samples`` argument (else the model need not build them).
-    needs_samples: ClassVar[bool] = False
     #: Autopilot properties the model reads with every aircraft's state at the end of a
     #: step (after the FdmSample fields, in this order); the first, if any, is the
     #: non-finite flag.
     readback_properties: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, check: CheckFleet) -> None:
         self.frames_per_update = frames_per_update
         self.frame = frame
-        self.read = read
+        self.check_read = check
 
     @property
     @abstractmethod
@@ -156,14 +176,32 @@ class AutopilotBackend(ABC):
         """Start one autopilot per trimmed aircraft at its measured airframe state."""
 
     @abstractmethod
-    def set_targets(self, rows: list[list[float]]) -> None:
-        """New targets: N rows of (speed [m/s], flight-path rate, course rate [rad/s])."""
+    def set_targets(self, targets: FloatArray) -> None:
+        """New targets, shape (N, 3): (speed [m/s], flight-path rate, course rate [rad/s]).
+
+        The array is the model's and is not changed after the call (it may be kept).
+        """
 
     @abstractmethod
-    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
+    def fly(self, n_frames: int, values: FloatArray, readback: Readback) -> FloatArray:
         """Run ``n_frames`` JSBSim frames of every aircraft with the autopilots in them.
 
-        ``samples`` is every aircraft's current state (read and checked by the model).
+        Parameters
+        ----------
+        n_frames : int
+            JSBSim frames (>= 1).
+        values : ndarray, shape (N, K)
+            The model's last read-back: every aircraft's current FdmSample fields
+            (in their order, read and checked by the model), then its
+            :data:`readback_properties`.
+        readback : sequence of N sequences of K getters
+            The getters of a read-back row, aircraft by aircraft.
+
+        Returns
+        -------
+        ndarray, shape (N, K)
+            The read-back after the frames (not checked: the model checks it), each
+            aircraft read right after its last frame.
         """
 
     def check(self) -> None:
@@ -204,8 +242,8 @@ class SystemAutopilots(AutopilotBackend):
     position_feedback = False
     readback_properties = ("atm-ap/diag/non-finite", "atm-ap/diag/envelope-saturated")
 
-    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
-        super().__init__(frames_per_update, frame, read)
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, check: CheckFleet) -> None:
+        super().__init__(frames_per_update, frame, check)
         self.systems: list[AutopilotSystem] = []
         self._runs: list[Callable[[], bool]] = []
         self._set_targets: list[Callable[[float], object]] = []
@@ -238,19 +276,25 @@ class SystemAutopilots(AutopilotBackend):
         self._set_targets = [f for s in self.systems for f in s.setters(TARGET_PROPERTIES)]
         self._tracking = [g for s in self.systems for g in s.getters(TRACKING_PROPERTIES)]
 
-    def set_targets(self, rows: list[list[float]]) -> None:
-        if len(rows) != len(self.systems):
-            raise ValueError(f"set_targets: expected {len(self.systems)} rows, got {len(rows)}")
-        for set_value, value in zip(self._set_targets, chain.from_iterable(rows), strict=True):
+    def set_targets(self, targets: FloatArray) -> None:
+        if targets.shape != (len(self.systems), 3):
+            raise ValueError(
+                f"set_targets: expected shape ({len(self.systems)}, 3), got {targets.shape}"
+            )
+        for set_value, value in zip(self._set_targets, targets.ravel().tolist(), strict=True):
             set_value(value)
 
-    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
+    def fly(self, n_frames: int, values: FloatArray, readback: Readback) -> FloatArray:
         # Aircraft by aircraft: the aircraft do not interact within a step, so each FDM
         # flies its frames in a row while its data is in the caches (same states bit for
-        # bit as frame by frame; for 16 c172p the frames cost a third less, README).
-        for run in self._runs:
+        # bit as frame by frame; for 16 c172p the frames cost a third less, README), and
+        # is read right after them.
+        row: list[float] = []
+        for run, getters in zip(self._runs, readback, strict=True):
             for _ in range(n_frames):
                 run()
+            row += [get() for get in getters]
+        return np.array(row).reshape(len(self._runs), -1)
 
     def check(self) -> None:
         for i, system in enumerate(self.systems):
@@ -290,31 +334,46 @@ class SystemAutopilots(AutopilotBackend):
 
 
 class PythonAutopilots(AutopilotBackend):
-    """One :class:`autopilot.Autopilot` per aircraft, in Python (``autopilot_backend = "python"``).
+    """The laws of :mod:`autopilot`, compiled for the fleet (``autopilot_backend = "python"``).
 
-    Before every ``frames_per_update``-th frame counted from the engagement, each
-    autopilot reads its aircraft (through ``read``, which also checks for
-    failures, unless the samples are those of the current frame) and writes
-    elevator, aileron, rudder and throttle.
+    Before every ``frames_per_update``-th frame counted from the engagement, one
+    compiled call (:func:`~atm_dnf.dynamics.autopilot_kernels.fleet_update`) updates
+    every aircraft's autopilot from the fleet's read-back (the values the model read
+    at the end of the last step, or, between the frames of a step, the backend's own
+    read, checked for failures by ``check``), and the elevator, aileron, rudder and
+    throttle go out through one flat list of cached property setters. Between two
+    updates each aircraft flies its frames in a row (the aircraft do not interact
+    within a step: the same states bit for bit as frame by frame across the fleet),
+    and when an update follows within the step, its 14 properties are read right
+    after its frames, while its FDM is still in the caches (against one read after
+    the whole fleet has flown, alternating runs: 4 c172p 0.313 -> 0.307 s, 16 c172p
+    1.31 -> 1.19 s of the 60 s benchmark run). The controller state lives in (N, k)
+    tables (:class:`~atm_dnf.dynamics.autopilot_kernels.FleetAutopilot`); the laws
+    equal :class:`autopilot.Autopilot`'s (``tests/test_autopilot_kernels.py``).
     """
 
     name = "python"
     installs_system = False
     position_feedback = True
-    needs_samples = True
 
-    def __init__(self, frames_per_update: int, frame: FastLocalFrame, read: ReadFleet) -> None:
-        super().__init__(frames_per_update, frame, read)
-        self.autopilots: list[Autopilot] = []
-        self._aircraft: list[JSBSimAircraft] = []
-        self._targets: list[Targets] = []
+    def __init__(self, frames_per_update: int, frame: FastLocalFrame, check: CheckFleet) -> None:
+        super().__init__(frames_per_update, frame, check)
+        self.fleet: FleetAutopilot | None = None
+        self._runs: list[Callable[[], bool]] = []
+        self._setters: list[Callable[[float], object]] = []
+        self._write_index = np.zeros(0, dtype=np.int64)  # commands.ravel() -> setters
+        self._write_in_order = False  # the index is 0, 1, 2, ...
+        self._targets = np.zeros((0, 3))
+        self._airframes = np.zeros((0, N_AIRFRAME))
+        self._columns = airframe_columns()
+        self._frame_parameters = frame_parameters(frame)
         self._dt_s = frames_per_update / JSBSIM_HZ
         self._tick = 0  # JSBSim frames since the engagement
         self._updated = False  # an autopilot updated since envelope_saturated()
 
     @property
     def engaged(self) -> bool:
-        return bool(self.autopilots)
+        return self.fleet is not None
 
     def engage(
         self,
@@ -322,60 +381,93 @@ class PythonAutopilots(AutopilotBackend):
         setups: Sequence[AutopilotSetup],
         airframes: Sequence[AirframeState],
     ) -> None:
-        self.autopilots = []
-        for setup, airframe in zip(setups, airframes, strict=True):
-            autopilot = Autopilot(setup.gains, setup.limits, setup.trim)
-            autopilot.reset(airframe)
-            self.autopilots.append(autopilot)
-        self._aircraft = list(aircraft)
-        self._targets = []
+        n = len(setups)
+        fleet = FleetAutopilot.of([(s.gains, s.limits, s.trim) for s in setups])
+        fleet.reset(np.array([airframe_row(a) for a in airframes], dtype=float).reshape(n, -1))
+        self.fleet = fleet
+        self._runs = [ac.run for ac in aircraft]
+        self._setters = [s for ac in aircraft for s in ac.command_setters]
+        self._write_index = np.array(
+            [i * N_COMMANDS + c for i, ac in enumerate(aircraft) for c in ac.command_columns],
+            dtype=np.int64,
+        )
+        # single-engine fleets write the commands table as it is, in its order
+        self._write_in_order = np.array_equal(self._write_index, np.arange(n * N_COMMANDS))
+        self._targets = np.zeros((n, 3))
+        self._airframes = np.zeros((n, N_AIRFRAME))
         self._tick = 0
         self._updated = True
 
-    def set_targets(self, rows: list[list[float]]) -> None:
-        self._targets = [Targets(*row) for row in rows]
+    def set_targets(self, targets: FloatArray) -> None:
+        if self.fleet is None or targets.shape != self._targets.shape:
+            raise ValueError(
+                f"set_targets: expected shape {self._targets.shape}, got {targets.shape}"
+            )
+        self._targets = targets
 
-    def fly(self, n_frames: int, samples: list[FdmSample]) -> None:
-        aircraft, autopilots, targets = self._aircraft, self.autopilots, self._targets
-        frame, dt_s = self.frame, self._dt_s
-        fresh = True  # samples are the current frame's
-        for _ in range(n_frames):
-            if self._tick % self.frames_per_update == 0:
-                if not fresh:
-                    samples = self.read()
-                for ac, ap, target, sample in zip(
-                    aircraft, autopilots, targets, samples, strict=True
-                ):
-                    out = ap.update(target, airframe_of(sample, frame), dt_s)
-                    ac.write(out.elevator, out.aileron, out.rudder, out.throttle)
+    def fly(self, n_frames: int, values: FloatArray, readback: Readback) -> FloatArray:
+        fleet = self.fleet
+        if fleet is None:
+            raise RuntimeError("PythonAutopilots.fly before engage")
+        per_update = self.frames_per_update
+        n = len(self._runs)
+        done = 0
+        while done < n_frames:
+            phase = self._tick % per_update
+            if phase == 0:
+                if done > 0:
+                    self.check_read(values)  # read between the frames of this step
+                fleet_airframes(values, self._columns, self._frame_parameters, self._airframes)
+                commands = fleet.update(self._targets, self._airframes, self._dt_s)
+                flat = (
+                    commands.ravel()
+                    if self._write_in_order
+                    else commands.ravel()[self._write_index]
+                ).tolist()
+                for set_value, value in zip(self._setters, flat, strict=True):
+                    set_value(value)
                 self._updated = True
-            for ac in aircraft:
-                ac.run()
-            self._tick += 1
-            fresh = False
+            # Each aircraft's frames up to the next update or the end of the step, then
+            # its read (for the update or for the model).
+            frames = min(per_update - phase, n_frames - done)
+            row: list[float] = []
+            for run, getters in zip(self._runs, readback, strict=True):
+                for _ in range(frames):
+                    run()
+                row += [get() for get in getters]
+            values = np.array(row).reshape(n, -1)
+            self._tick += frames
+            done += frames
+        return values
 
     def envelope_saturated(self, readback: FloatArray) -> BoolArray | None:
-        if not self._updated:
+        if not self._updated or self.fleet is None:
             return None
         self._updated = False
-        return np.array([ap.diagnostics.envelope_saturated for ap in self.autopilots], dtype=bool)
+        return self.fleet.diagnostics[:, D_ENVELOPE_SATURATED] != 0.0
 
     def aims(self) -> AutopilotAims:
-        diags = [ap.diagnostics for ap in self.autopilots]
+        if self.fleet is None:
+            raise RuntimeError("PythonAutopilots.aims before engage")
+        # One transposed copy (this runs at every log tick): its rows are the columns,
+        # and no later update can change them.
+        d = self.fleet.diagnostics.T.copy()
+        flags = d[D_ENVELOPE_SATURATED : D_CONTROL_SATURATED + 1] != 0.0
         return AutopilotAims(
-            speed_ref_mps=np.array([d.speed_ref_mps for d in diags]),
-            elevation_ref_rad=np.array([d.gamma_ref_rad for d in diags]),
-            azimuth_ref_rad=np.array([d.course_ref_rad for d in diags]),
-            bank_cmd_rad=np.array([d.bank_cmd_rad for d in diags]),
-            cross_track_m=np.array([d.cross_track_m for d in diags]),
-            height_error_m=np.array([d.height_error_m for d in diags]),
-            envelope_saturated=np.array([d.envelope_saturated for d in diags], dtype=bool),
-            control_saturated=np.array([d.control_saturated for d in diags], dtype=bool),
+            speed_ref_mps=d[D_SPEED_REF],
+            elevation_ref_rad=d[D_GAMMA_REF],
+            azimuth_ref_rad=d[D_COURSE_REF],
+            bank_cmd_rad=d[D_BANK_CMD],
+            cross_track_m=d[D_CROSS_TRACK],
+            height_error_m=d[D_HEIGHT_ERROR],
+            envelope_saturated=flags[0],
+            control_saturated=flags[1],
         )
 
     def close(self) -> None:
-        self.autopilots = []
-        self._aircraft = []
+        self.fleet = None
+        self._runs = []
+        self._setters = []
 
 
 #: ``autopilot_backend`` name -> strategy.

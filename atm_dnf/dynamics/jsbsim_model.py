@@ -11,18 +11,20 @@ two strategies of :mod:`atm_dnf.dynamics.jsbsim_backends`:
   executed by JSBSim inside ``run()`` of the frames ``k % (120 / autopilot_hz)
   == 0`` (k counted from the reset). Python sets three targets per aircraft
   when a new command arrives and reads the state at the end of each step.
-- ``autopilot_backend = "python"``: :class:`autopilot.Autopilot` runs in Python
+- ``autopilot_backend = "python"``: the laws of :class:`autopilot.Autopilot`,
+  compiled for the whole fleet (:mod:`atm_dnf.dynamics.autopilot_kernels`), run
   before the JSBSim frames ``k % (120 / autopilot_hz) == 0``, reading the
-  airframe state and writing the surface commands itself. It is the reference
-  the system is tested equal to, and the only one with position feedback.
+  airframe states and writing the surface commands itself. Its laws are the
+  reference the system is tested equal to; the only backend with position feedback.
 
 The model implements :class:`~atm_dnf.dynamics.base.FlightModel`'s hooks:
 ``_hold`` clips each new command to the envelope's static limits as one (N, 3)
 table (one compiled call) and hands the targets to the backend, ``_check_step``
-accepts whole JSBSim periods, ``_advance`` flies the frames, reads every aircraft
-once (its :class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample` properties and its
-autopilot's read-back flags, one flat list of getters) and turns the values into
-the FleetState and the failure test in one compiled pass
+accepts whole JSBSim periods, ``_advance`` has the backend fly the frames and read
+every aircraft once after its last frame (its
+:class:`~atm_dnf.dynamics.jsbsim_fdm.FdmSample` properties and its autopilot's
+read-back flags, a list of getters per aircraft) and turns the values into the
+FleetState and the failure test in one compiled pass
 (:mod:`atm_dnf.dynamics.jsbsim_readback`); an aircraft it flags is checked again
 by :mod:`atm_dnf.dynamics.jsbsim_failures`, which names the failure.
 
@@ -109,8 +111,11 @@ AUTOPILOT_BACKENDS = tuple(BACKENDS)
 
 #: Number of FdmSample fields: the first columns of a read-back row.
 _N_FIELDS = len(FdmSample._fields)
-_BODY_RATE_COLUMNS = tuple(FdmSample._fields.index(f) for f in ("p_radps", "q_radps", "r_radps"))
-"""Columns of p, q, r in the read-back table (FdmSample's field order)."""
+_P_COLUMN = FdmSample._fields.index("p_radps")
+_BODY_RATE_COLUMNS = slice(_P_COLUMN, _P_COLUMN + 3)
+"""Columns of p, q, r in the read-back table (FdmSample's field order: consecutive)."""
+if FdmSample._fields[_BODY_RATE_COLUMNS] != ("p_radps", "q_radps", "r_radps"):
+    raise RuntimeError("FdmSample must hold p_radps, q_radps, r_radps in a row")
 
 
 @dataclass(frozen=True)
@@ -247,15 +252,18 @@ class JSBSimModel(FlightModel):
         )
         #: Where the autopilots run (the strategy named by ``autopilot_backend``).
         self.backend: AutopilotBackend = BACKENDS[self.autopilot_backend](
-            JSBSIM_HZ // autopilot_hz, self._fast_frame, self._read_fleet
+            JSBSIM_HZ // autopilot_hz, self._fast_frame, self._check_fleet
         )
         self.aircraft: list[JSBSimAircraft] = []
         self.trim_log: list[str] = []
         # The end-of-step read-back: every aircraft's FdmSample properties, then its
-        # autopilot's read-back flags, as one flat list of getters (made at the reset).
-        self._getters: list[Callable[[], float]] = []
+        # autopilot's read-back flags, one list of getters per aircraft (made at the reset).
+        self._readback: list[list[Callable[[], float]]] = []
         self._width = _N_FIELDS + len(self.backend.readback_properties)
         self._columns = readback_columns(_N_FIELDS if self.backend.readback_properties else -1)
+        # The check of the Python autopilot's read between frames (FdmSample fields only).
+        self._sample_columns = readback_columns(-1)
+        self._scratch_table = np.empty((self.n_agents, 7))
         self._frame_parameters = frame_parameters(self._fast_frame)
         self._values = np.zeros((self.n_agents, self._width))  # the last read-back
         self._thresholds = [
@@ -395,12 +403,15 @@ class JSBSimModel(FlightModel):
         backend.engage(self.aircraft, setups, [airframe_of(s, self._fast_frame) for s in samples])
         flags = backend.readback_getters()
         n_flags = len(backend.readback_properties)
-        self._getters = [
-            g
+        self._readback = [
+            [*ac.getters, *flags[i * n_flags : (i + 1) * n_flags]]
             for i, ac in enumerate(self.aircraft)
-            for g in (*ac.getters, *flags[i * n_flags : (i + 1) * n_flags])
         ]
-        table = self._read_state()
+        table = self._read_state(
+            np.array([g() for getters in self._readback for g in getters]).reshape(
+                self.n_agents, self._width
+            )
+        )
         state = FleetState(
             table[:, 0:3], table[:, 3:6], table[:, 6], initial.active.copy(), self._body_rates()
         )
@@ -447,14 +458,13 @@ class JSBSimModel(FlightModel):
             self._held_saturated = np.zeros(n, dtype=bool)
         self._saturation_stale = True
         self._held_flown = flown
-        self.backend.set_targets(flown.tolist())
+        self.backend.set_targets(flown)
 
     def _advance(self, commands: Commands, dt_s: float) -> FleetState:
         """Fly the held command for the accepted step; ``last_saturated`` is True where
         an envelope limit shaped the command flown during it."""
         backend = self.backend
-        backend.fly(self._n_frames, self.last_samples() if backend.needs_samples else [])
-        table = self._read_state()
+        table = self._read_state(backend.fly(self._n_frames, self._values, self._readback))
         self._logged_flown = self._held_flown
         # The latest autopilot update governs every JSBSim step until the next one.
         env_saturated = backend.envelope_saturated(self._values[:, _N_FIELDS:])
@@ -468,17 +478,18 @@ class JSBSimModel(FlightModel):
             table[:, 0:3], table[:, 3:6], table[:, 6], self.state.active.copy(), self._body_rates()
         )
 
-    def _read_state(self) -> FloatArray:
-        """Read every aircraft once, check it; the FleetState table, shape (N, 7).
+    def _read_state(self, values: FloatArray) -> FloatArray:
+        """Keep and check a read of every aircraft; the FleetState table, shape (N, 7).
 
-        One flat read of every getter into ``self._values`` (N, K), one compiled
-        pass (:func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback`) for the
-        NED position, the velocity angles, the airspeed [m/s] and the failure
-        test; an aircraft it flags goes through the exact checks, which raise
+        ``values`` (N, K), the FdmSample fields and the backend's read-back flags of
+        every aircraft (read by the backend's ``fly`` after the frames, or at the
+        reset), becomes ``self._values``; one compiled pass
+        (:func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback`) gives the NED
+        position, the velocity angles, the airspeed [m/s] and the failure test; an
+        aircraft it flags goes through the exact checks, which raise
         :class:`FlightModelFailure` naming the failure.
         """
         n = self.n_agents
-        values = np.array([g() for g in self._getters]).reshape(n, self._width)
         self._values = values
         table = np.empty((n, 7))
         suspect = fleet_readback(
@@ -492,20 +503,34 @@ class JSBSimModel(FlightModel):
     def _body_rates(self) -> FloatArray:
         """Body rates (p, q, r) [rad/s] of the last read-back, shape (N, 3) (JSBSim's
         ``velocities/p-rad_sec`` ...: what ATTITUDE's rate fields carry)."""
-        return self._values[:, _BODY_RATE_COLUMNS]  # fancy indexing: a new array
+        # A basic slice and one copy (fancy indexing cost 1.5 us warm, 8 us in a run).
+        return self._values[:, _BODY_RATE_COLUMNS].copy()
 
     def last_samples(self) -> list[FdmSample]:
         """Every aircraft's FdmSample of the last read-back (the end of the last step or
         the reset), built on demand: the per-step path keeps the values as one array."""
         return [sample_of(row) for row in self._values[:, :_N_FIELDS].tolist()]
 
-    def _read_fleet(self) -> list[FdmSample]:
-        """Read every aircraft once and check it for failures (raises FlightModelFailure);
-        the Python autopilot's read between the frames of a step."""
-        samples = [ac.read() for ac in self.aircraft]
-        self.backend.check()
-        check_samples(samples, self._thresholds)
-        return samples
+    def _check_fleet(self, values: FloatArray) -> None:
+        """Check a read of every aircraft's FdmSample fields, shape (N, len(FdmSample._fields)),
+        for failures (raises FlightModelFailure); the Python autopilot's read between the
+        frames of a step.
+
+        The compiled test of :func:`~atm_dnf.dynamics.jsbsim_readback.fleet_readback` (its
+        table is not used); a flagged aircraft goes through the exact checks, as in
+        :meth:`_read_state`.
+        """
+        suspect = fleet_readback(
+            values,
+            _N_FIELDS,
+            self._sample_columns,
+            self._limits,
+            self._frame_parameters,
+            self._scratch_table,
+        )
+        if suspect >= 0:
+            self.backend.check()
+            check_samples([sample_of(row) for row in values.tolist()], self._thresholds)
 
     # --- diagnostics --------------------------------------------------------------------
 
@@ -530,10 +555,11 @@ class JSBSimModel(FlightModel):
         flown = self._logged_flown
         if not self.backend.engaged or flown is None:
             raise RuntimeError("JSBSimModel.reset() must be called before use")
+        rows = flown.T.copy()  # one copy; its rows are the columns
         columns: dict[str, np.ndarray] = {
-            "flown_u_mps": flown[:, 0].copy(),
-            "flown_omega_elevation_radps": flown[:, 1].copy(),
-            "flown_omega_azimuth_radps": flown[:, 2].copy(),
+            "flown_u_mps": rows[0],
+            "flown_omega_elevation_radps": rows[1],
+            "flown_omega_azimuth_radps": rows[2],
         }
         columns.update(zip(_AIM_COLUMNS, self.backend.aims(), strict=True))
         return columns
