@@ -153,6 +153,20 @@ def compile_cost() -> dict[str, float]:
     return out
 
 
+def peak_rss_mib() -> float:
+    """This process's peak resident memory [MiB]: ``VmHWM`` of ``/proc/self/status`` on Linux
+    (its own, from its exec), else ``getrusage``'s ``ru_maxrss``, which Linux carries over
+    from the parent at the fork and so only bounds it from above."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def scaling_child(n: int, write_folder: bool) -> dict[str, float]:
     """One scaling measurement in this process (run by :func:`scaling` in a subprocess)."""
     from atm_dnf.run.folder import write_run_folder
@@ -177,13 +191,13 @@ def scaling_child(n: int, write_folder: bool) -> dict[str, float]:
         "plan_ms": cpu_per_call(lambda: planner.plan(obs), 0.2, 3) * 1e3,
         "status": result.status,
     }
-    out["peak_rss_simulation_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    out["peak_rss_simulation_mib"] = peak_rss_mib()
     if write_folder:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.process_time()
             write_run_folder(result, Path(tmp) / "run")
             out["write_folder_s"] = time.process_time() - start
-    out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    out["peak_rss_mib"] = peak_rss_mib()
     return out
 
 
