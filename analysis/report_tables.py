@@ -40,9 +40,6 @@ TITLES = {
     "min_separation_norm": "closest approach [clearances]",
 }
 """Column titles of the measures with a name of their own (others keep their CSV name)."""
-GROUP_STATS = ("metric", "runs", "failed", "count", "mean", "std", "ci95_low", "ci95_high",
-               "interval_method")  # fmt: skip
-"""The columns of ``batch_groups.csv`` after the setting's keys."""
 
 
 def setting_keys(group_rows: pd.DataFrame) -> list[str]:

@@ -39,6 +39,7 @@ from atm_dnf.run.reader import RunFolder
 from atm_dnf.run.simulation import RunResult
 from atm_dnf.run.summary import (
     arrival_tolerances,
+    distances_of_pairs,
     near_pair_samples,
     pair_distances,
     separation_events,
@@ -101,9 +102,7 @@ def _near_pair_distances(result: RunResult, radius_m: np.ndarray) -> tuple[np.nd
     n = result.position_m.shape[1]
     key = np.unique(near.a.astype(np.int64) * n + near.b)  # (a, b) in lexicographic order
     pairs = np.stack([key // n, key % n], axis=1).astype(np.intp)
-    d = result.position_m[:, pairs[:, 0]] - result.position_m[:, pairs[:, 1]]
-    distance = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
-    return pairs, distance
+    return pairs, distances_of_pairs(result.position_m, pairs[:, 0], pairs[:, 1])
 
 
 def separation_frame(result: RunResult) -> pd.DataFrame:

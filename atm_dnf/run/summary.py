@@ -111,9 +111,22 @@ def pair_distances(position_m: FloatArray) -> tuple[np.ndarray, FloatArray]:
     """
     n = position_m.shape[1]
     a, b = np.triu_indices(n, k=1)
+    return np.stack([a, b], axis=1), distances_of_pairs(position_m, a, b)
+
+
+def distances_of_pairs(position_m: FloatArray, a: np.ndarray, b: np.ndarray) -> FloatArray:
+    """|q_a - q_b| [m] of pairs (a[p], b[p]) at every sample, summed as :func:`pdist` sums.
+
+    Parameters
+    ----------
+    position_m : ndarray, shape (T, N, 3); a, b : ndarray of int, shape (P,)
+
+    Returns
+    -------
+    ndarray, shape (T, P)
+    """
     d = position_m[:, a] - position_m[:, b]
-    distance = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
-    return np.stack([a, b], axis=1), distance
+    return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
 
 
 def _centre_distance(position_m: FloatArray, a: np.ndarray, b: np.ndarray) -> FloatArray:

@@ -167,7 +167,43 @@ def interpret_fleet(
         positions.append(pos.values)
     is_adsb = kind == _ADSB.id
     columns = operator.itemgetter(*(_ADSB_COLUMNS if is_adsb else _GPI_COLUMNS))
-    table = np.array([columns(v) for v in positions], dtype=np.int64)
+    return _fleet_broadcast(
+        np.array([columns(v) for v in positions], dtype=np.int64),
+        is_adsb,
+        frame,
+        system_id=np.array(sysids, dtype=np.int64),
+        icao=np.array([v[_ADSB_ICAO] for v in positions], dtype=np.int64) if is_adsb else None,
+        t_attitude_ms=np.array(t_att, dtype=np.int64),
+        attitude_rad=np.array(att_rows, dtype=float),
+    )
+
+
+def _fleet_broadcast(
+    table: np.ndarray,
+    is_adsb: bool,
+    frame: LocalFrame | NedMap,
+    *,
+    system_id: np.ndarray,
+    icao: np.ndarray | None,
+    t_attitude_ms: np.ndarray,
+    attitude_rad: FloatArray,
+) -> FleetBroadcast | None:
+    """The FleetBroadcast of M checked (ATTITUDE, position) pairs, or None if a position
+    message would be rejected.
+
+    Parameters
+    ----------
+    table : ndarray of int64, shape (M, 7) for ADSB_VEHICLE or (M, 8) for GLOBAL_POSITION_INT
+        The position messages' raw fields, in :func:`position_fields`' column order.
+    is_adsb : bool
+        Which of the two the table holds.
+    system_id, icao : ndarray of int64, shape (M,)
+        Senders; ``icao`` None for GLOBAL_POSITION_INT (then -1).
+    t_attitude_ms : ndarray of int64, shape (M,)
+        ATTITUDE ``time_boot_ms``.
+    attitude_rad : ndarray, shape (M, 3)
+        Roll, pitch, yaw.
+    """
     empty_a, empty_g = np.zeros((0, 7), dtype=np.int64), np.zeros((0, 8), dtype=np.int64)
     pf = (
         position_fields(table, empty_g, frame)
@@ -176,17 +212,15 @@ def interpret_fleet(
     )
     if not pf.ok.all():
         return None
-    t_attitude = np.array(t_att, dtype=np.int64) / fields.MS_PER_S
+    t_attitude = t_attitude_ms / fields.MS_PER_S
     return FleetBroadcast(
-        system_id=np.array(sysids, dtype=np.int64),
-        icao=np.array([v[_ADSB_ICAO] for v in positions], dtype=np.int64)
-        if is_adsb
-        else np.full(m, -1, dtype=np.int64),
+        system_id=system_id,
+        icao=icao if icao is not None else np.full(len(table), -1, dtype=np.int64),
         t_position_s=t_attitude if is_adsb else pf.t_gpi_s,
         position_m=pf.position_m,
         velocity_mps=pf.velocity_mps,
         t_attitude_s=t_attitude,
-        attitude_rad=np.array(att_rows, dtype=float),
+        attitude_rad=attitude_rad,
     )
 
 
@@ -230,24 +264,13 @@ def unpack_fleet(
     if not (np.isfinite(angles) & (np.abs(angles) <= MAX_ABS_ANGLE_RAD)).all():
         return None
     is_adsb = kind == _ADSB.id
-    table = np.column_stack([p[n] for n in (_ADSB_NAMES if is_adsb else _GPI_NAMES)]).astype(
-        np.int64
-    )
-    empty_a, empty_g = np.zeros((0, 7), dtype=np.int64), np.zeros((0, 8), dtype=np.int64)
-    pf = (
-        position_fields(table, empty_g, frame)
-        if is_adsb
-        else position_fields(empty_a, table, frame)
-    )
-    if not pf.ok.all():
-        return None
-    t_attitude = a["time_boot_ms"].astype(np.int64) / fields.MS_PER_S
-    return FleetBroadcast(
+    names = _ADSB_NAMES if is_adsb else _GPI_NAMES
+    return _fleet_broadcast(
+        np.column_stack([p[n] for n in names]).astype(np.int64),
+        is_adsb,
+        frame,
         system_id=att[1],
-        icao=p["ICAO_address"].astype(np.int64) if is_adsb else np.full(m, -1, dtype=np.int64),
-        t_position_s=t_attitude if is_adsb else pf.t_gpi_s,
-        position_m=pf.position_m,
-        velocity_mps=pf.velocity_mps,
-        t_attitude_s=t_attitude,
+        icao=p["ICAO_address"].astype(np.int64) if is_adsb else None,
+        t_attitude_ms=a["time_boot_ms"].astype(np.int64),
         attitude_rad=angles,
     )
