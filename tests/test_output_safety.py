@@ -248,8 +248,16 @@ def test_clean_stale_removes_only_the_staging_folders_atm_dnf_made(tmp_path: Pat
     write_marker(ours, Owner("batch-run"))
     (ours / "states.csv").write_text("partial")
     (tmp_path / ".tmp-killed-before-marker").mkdir()  # empty: killed between mkdir and marker
+    # killed while the marker was written: the file exists, empty or cut short
+    for name, text in (("empty", ""), ("cut", '{"made_by": "atm-d')):
+        (tmp_path / f".tmp-killed-marking-{name}").mkdir()
+        (tmp_path / f".tmp-killed-marking-{name}" / MARKER).write_text(text)
+    # a cut-short marker beside anything else is not recognised as ours: kept
+    (tmp_path / ".tmp-unknown").mkdir()
+    (tmp_path / ".tmp-unknown" / MARKER).write_text("")
+    (tmp_path / ".tmp-unknown" / "notes.txt").write_text("mine\n")
     before = snapshot(tmp_path)
-    assert clean_stale(tmp_path) == 2
+    assert clean_stale(tmp_path) == 4
     after = snapshot(tmp_path)
     kept = {k: v for k, v in before.items() if not k.startswith((ours.name, ".tmp-killed"))}
     assert after == kept

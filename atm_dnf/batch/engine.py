@@ -59,7 +59,7 @@ from atm_dnf.batch.like_for_like import like_for_like
 from atm_dnf.batch.progress import ProgressBar
 from atm_dnf.batch.study import RunSpec, Study
 from atm_dnf.errors import InputError
-from atm_dnf.outputs import read_marker
+from atm_dnf.outputs import MARKER, read_marker
 
 PLAN = "batch_plan.json"
 SCHEDULER_TIMEOUT_S = 10.0
@@ -126,18 +126,24 @@ def finished_ids(out: Path) -> set[str]:
 def clean_stale(out: Path) -> int:
     """Remove the ``out/.tmp-*`` staging folders a killed batch left; return how many.
 
-    Only those holding atm-dnf's marker (written right after the staging folder is made)
-    or nothing at all (killed between the two) are removed. Nothing else is: a folder in
+    Only those holding atm-dnf's marker (written right after the staging folder is made),
+    or nothing but a marker file that is empty or cut short (killed between the two, or
+    while the marker was being written), are removed. Nothing else is: a folder in
     ``out/runs`` without a record was not published by this engine.
     """
     stale = [
         p
         for p in out.glob(TMP_PREFIX + "*")
-        if p.is_dir() and (read_marker(p) is not None or not any(p.iterdir()))
+        if p.is_dir() and (read_marker(p) is not None or _killed_while_marking(p))
     ]
     for p in stale:
         shutil.rmtree(p, ignore_errors=True)
     return len(stale)
+
+
+def _killed_while_marking(folder: Path) -> bool:
+    """``folder`` holds nothing, or only a file named like the marker (no valid marker)."""
+    return all(entry.name == MARKER and entry.is_file() for entry in folder.iterdir())
 
 
 def foreign_run_folders(study: Study, out: Path) -> list[Path]:

@@ -312,7 +312,7 @@ class _MonitorAccumulator:
         self._has_sign = True
         if k < len(self.t):
             self.t[k] = t
-            self.v[k] = float(np.where(active, v_terms, 0.0).sum())
+            self.v[k] = float(np.add.reduce(np.where(active, v_terms, 0.0)))
             self.guard_any[k] = bool(flags & GUARD_ANY)
             if flags & CROSSING_ANY:
                 self.crossing_any[k] = True
@@ -719,7 +719,7 @@ class _LogBuffers:
         self.omega[k] = commands.omega_radps
         self.omega_ff[k] = omega_feedforward
         self.phi[k] = phi
-        self.v[k] = float(np.where(state.active, v_terms, 0.0).sum())
+        self.v[k] = float(np.add.reduce(np.where(state.active, v_terms, 0.0)))
         self.active[k] = state.active
         self.saturated[k] = saturated
         self.guard[k] = guard

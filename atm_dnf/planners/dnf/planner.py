@@ -183,7 +183,7 @@ class DNFPlanner:
             phi_hat_2, d/dt phi_hat_3) (the bank law (3b) has none).
         """
         u, omega, diag = self.diagnostics(obs)
-        feedforward = np.zeros_like(omega)
+        feedforward = np.zeros(omega.shape)
         feedforward[:, 1] = diag[kernels.D_RATE_EL]
         feedforward[:, 2] = diag[kernels.D_RATE_AZ]
         return PlanOutput(
