@@ -315,7 +315,8 @@ class JSBSimModel(FlightModel):
     ) -> JSBSimModel:
         """Build the model a scenario asks for (profiles from each agent's ``aircraft``).
 
-        ``autopilot_backend`` is passed on to the constructor.
+        ``autopilot_backend`` is passed on to the constructor; None: the scenario's
+        ``simulation.autopilot_backend``.
 
         Raises
         ------
@@ -338,7 +339,9 @@ class JSBSimModel(FlightModel):
             envelope,
             sim.autopilot_hz,
             default_speed_mps=speeds,
-            autopilot_backend=autopilot_backend,
+            autopilot_backend=(
+                sim.autopilot_backend if autopilot_backend is None else autopilot_backend
+            ),
         )
 
     # --- reset --------------------------------------------------------------------------

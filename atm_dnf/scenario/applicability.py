@@ -67,6 +67,7 @@ USED_ONLY_WITH: dict[tuple[type, str], tuple[tuple[Setting, ...], ...]] = {
     # JSBSim and MAVLink's lat/lon, and for the geodetic columns of states.csv and the KML,
     # CZML and BlueSky exports of any run, so it is never an ignored setting.
     (SimulationSettings, "autopilot_hz"): ((JSBSIM,),),
+    (SimulationSettings, "autopilot_backend"): ((JSBSIM,),),
     (SimulationSettings, "after_capture"): ((FLYABLE,),),
     (PlannerParams, "capture_radius_m"): ((FLYABLE,),),
     (PlannerParams, "capture_heading_deg"): ((FLYABLE,),),

@@ -73,6 +73,7 @@ def check_consistency(parsed: Any, problems: Problems) -> None:
     _check_policy(sim, agents, problems)
     _check_agents(world, agents, problems)
     _check_aircraft(agents, problems)
+    _check_autopilot_backend(sim, agents, problems)
     _check_surveillance(surv, agents, problems)
     _check_mavlink_ids(surv, agents_value, problems)
     _check_memory(sim, surv, agents_value, problems)
@@ -245,6 +246,34 @@ def _check_aircraft(agents: list[Any], problems: Problems) -> None:
         except InputError as err:
             for line in err.problems:
                 problems.add(key, f'a valid profile "{name}"', line)
+
+
+def _check_autopilot_backend(sim: Any, agents: list[Any], problems: Problems) -> None:
+    """``autopilot_backend = "jsbsim"`` cannot fly a profile that asks for position feedback
+    (the JSBSim-system autopilot has none; the Python backend has)."""
+    if (
+        _get(SimulationSettings, sim, "model") != "jsbsim"
+        or _get(SimulationSettings, sim, "autopilot_backend") != "jsbsim"
+    ):
+        return
+    folder = aircraft_dir()
+    for i, agent in enumerate(agents):
+        name = _get(AgentSpec, agent, "aircraft")
+        path = folder / f"{name}.toml"
+        if name in (INVALID, None) or not _AIRCRAFT_NAME.fullmatch(name) or not path.is_file():
+            continue  # reported by _check_aircraft
+        try:
+            feedback = load_profile(path).gains.position_feedback
+        except InputError:
+            continue  # reported by _check_aircraft
+        if feedback:
+            problems.add(
+                "simulation.autopilot_backend",
+                f'"python" (agents[{i}] flies "{name}", whose profile asks for position '
+                "feedback, which the JSBSim-system autopilot does not implement)",
+                show("jsbsim"),
+            )
+            return
 
 
 def _check_surveillance(surv: Any, agents: list[Any], problems: Problems) -> None:

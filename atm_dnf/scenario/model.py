@@ -58,6 +58,10 @@ class SimulationSettings:
     arrival_radius_m: float | None = None
     arrival_angle_deg: float = 10.0  # elevation and azimuth tolerance of "arrived"
     stop_when_all_arrived: bool = False
+    # model = "jsbsim": where the autopilot runs, "jsbsim" (a JSBSim <system>) or "python"
+    # (the laws compiled for the fleet); None: "jsbsim", or "python" if a profile asks for
+    # position feedback
+    autopilot_backend: str | None = None
 
 
 @dataclass(frozen=True)

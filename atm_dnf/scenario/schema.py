@@ -56,6 +56,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "after_capture": _enum("leave", "continue"),
         "arrival_radius_m": _POSITIVE,
         "arrival_angle_deg": Rule(low=0, low_open=True, high=180),
+        "autopilot_backend": _enum("jsbsim", "python"),
     },
     PlannerParams: {
         "resolver": _enum("dnf", "none", "mvp"),
