@@ -20,7 +20,8 @@ from typing import Protocol
 import numpy as np
 from scipy.spatial import cKDTree
 
-from atm_dnf.state import BoolArray, Envelope, FleetState, FloatArray, forward_unit_vector
+from atm_dnf.planners.truth_kernel import gather_truth_tracks
+from atm_dnf.state import BoolArray, Envelope, FleetState, FloatArray
 from atm_dnf.surveillance.tracks import TrackTable
 
 IntArray = np.ndarray
@@ -275,17 +276,15 @@ class ObservationBuilder:
                 self.neighbour_radius_m,
             )
             indptr = _indptr(rows, n)
-        velocity = truth.speed_mps[:, None] * forward_unit_vector(
-            truth.orientation_rad[:, 1], truth.orientation_rad[:, 2]
-        )  # once per aircraft
-        return self._observation(
-            own,
-            indptr,
+        # velocities once per aircraft, then the listed entries: one compiled call
+        position, velocity, radius = gather_truth_tracks(
             cols,
-            truth.position_m[cols],
-            velocity[cols],
-            np.asarray(radius_m, dtype=float)[cols],
+            truth.position_m,
+            truth.speed_mps,
+            truth.orientation_rad,
+            np.asarray(radius_m, dtype=float),
         )
+        return self._observation(own, indptr, cols, position, velocity, radius)
 
     def _observation(
         self,

@@ -11,9 +11,11 @@ region smaller than the turn radius can be circled forever without entry.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from atm_dnf.scenario.model import Scenario
 from atm_dnf.state import (
@@ -26,6 +28,11 @@ from atm_dnf.state import (
     FloatArray,
     wrap_angle,
 )
+
+#: Relative margin of the compiled capture screen (:func:`any_possibly_within`): a
+#: distance within it of the radius goes to numpy's exact test (the screen's sum of
+#: squares may round differently from numpy's by a few ulps, 1e-16 relative).
+SCREEN_MARGIN = 1e-10
 
 
 @dataclass(frozen=True)
@@ -82,16 +89,44 @@ class CaptureRule:
         goal_attitude_rad : ndarray, shape (N, 2)
             Goal (elevation, azimuth) [rad].
         """
+        if not any_possibly_within(state.position_m, goal_m, self.radius_m):
+            return np.zeros(state.n_agents, dtype=bool)  # the usual case: nobody near a goal
         offset = state.position_m - goal_m
         # the Euclidean norm as numpy.linalg.norm(axis=1) computes it, without its checks
         distance = np.sqrt(np.add.reduce(offset * offset, axis=1))
         near = distance <= self.radius_m
-        if not near.any():  # the usual case: nobody near a goal, no heading to check
+        if not near.any():
             return near
         heading_error = np.abs(
             wrap_angle(state.orientation_rad[:, AZIMUTH] - goal_attitude_rad[:, 1])
         )
         return near & (heading_error <= self.heading_tol_rad)
+
+
+@njit(cache=True)
+def any_possibly_within(position_m: FloatArray, goal_m: FloatArray, radius_m: FloatArray) -> bool:
+    """Whether any aircraft may be within its radius of its goal (a conservative screen).
+
+    False only if every aircraft's distance exceeds ``radius * (1 + SCREEN_MARGIN)``
+    (a NaN position is never within), so that False means numpy's exact test finds
+    nobody within.
+
+    Parameters
+    ----------
+    position_m, goal_m : ndarray, shape (N, 3)
+        Positions and goals, NED [m].
+    radius_m : ndarray, shape (N,)
+        Capture radii [m].
+    """
+    for i in range(position_m.shape[0]):
+        d2 = 0.0
+        for c in range(3):
+            gap = position_m[i, c] - goal_m[i, c]
+            d2 += gap * gap
+        reach = radius_m[i] * (1.0 + SCREEN_MARGIN)
+        if d2 <= reach * reach or math.isnan(reach):
+            return True
+    return False
 
 
 def hold_goal_commands(

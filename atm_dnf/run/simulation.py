@@ -25,6 +25,7 @@ result keeps what was logged, with ``status = "failed"`` and the reason.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -279,9 +280,18 @@ class _MonitorAccumulator:
         self._ending = np.zeros(n, dtype=bool)
 
     def planner_tick(
-        self, t: float, state: FleetState, u: FloatArray, guard: BoolArray, v_terms: FloatArray
+        self,
+        t: float,
+        state: FleetState,
+        u: FloatArray,
+        guard: BoolArray,
+        v_terms: FloatArray,
+        v_sum: float | None = None,
     ) -> list[tuple[float, int, float, int]]:
         """Record one planner tick; return the guard episodes that ended.
+
+        ``v_sum`` is V, the sum of ``v_terms`` over the active aircraft
+        (:func:`fleet_lyapunov`), when the caller has it already.
 
         Returns
         -------
@@ -312,7 +322,7 @@ class _MonitorAccumulator:
         self._has_sign = True
         if k < len(self.t):
             self.t[k] = t
-            self.v[k] = float(np.add.reduce(np.where(active, v_terms, 0.0)))
+            self.v[k] = fleet_lyapunov(active, v_terms) if v_sum is None else v_sum
             self.guard_any[k] = bool(flags & GUARD_ANY)
             if flags & CROSSING_ANY:
                 self.crossing_any[k] = True
@@ -359,6 +369,11 @@ class _MonitorAccumulator:
             chatter_episodes=self.chatter_episodes,
             planner_period_s=self.period,
         )
+
+
+def fleet_lyapunov(active: BoolArray, v_terms: FloatArray) -> float:
+    """V = the sum of V_i over the active aircraft (``active``, ``v_terms``: shape (N,))."""
+    return float(np.add.reduce(np.where(active, v_terms, 0.0)))
 
 
 def _guard_event(start_s: float, agent: str, duration_s: float, ticks: int) -> RunEvent:
@@ -516,7 +531,8 @@ class Simulation:
                 events.append(
                     RunEvent(ev.t_s, ids[ev.agent] if ev.agent >= 0 else "", ev.kind, ev.detail)
                 )
-            if tick % planner_every == 0:
+            planned = tick % planner_every == 0
+            if planned:
                 state, commands = self._plan_tick(t, state, builder, run)
             if tick % log_every == 0:
                 buf.store(
@@ -529,6 +545,7 @@ class Simulation:
                     saturated_since_log,
                     run.guard_since_log,
                     run.omega_feedforward,
+                    run.v_sum if planned else None,  # V of this state, if just planned
                 )
                 buf.store_diagnostics(tick // log_every, flight_model.diagnostics())
                 saturated_since_log.fill(False)
@@ -563,7 +580,8 @@ class Simulation:
         run.phi, run.v_terms = out.phi, out.lyapunov_terms
         state, u, omega = self._apply_capture(t, state, out.u_mps, out.omega_radps, run)
         run.omega_feedforward = _held_feedforward(out, omega)
-        episodes = run.monitor.planner_tick(t, state, u, guard, out.lyapunov_terms)
+        run.v_sum = fleet_lyapunov(state.active, out.lyapunov_terms)
+        episodes = run.monitor.planner_tick(t, state, u, guard, out.lyapunov_terms, run.v_sum)
         for start, i, duration, ticks in episodes:
             run.events.append(_guard_event(start, run.ids[i], duration, ticks))
         return state, Commands(np.asarray(u, dtype=float), np.asarray(omega, dtype=float))
@@ -627,6 +645,8 @@ class _RunProgress:
         The monitors' accumulators.
     omega_feedforward : ndarray, shape (N, 3)
         Feed-forward part of the held omega command [rad/s] (0 before the first tick).
+    v_sum : float
+        V of the last planner tick, over the aircraft active after it (NaN before).
     """
 
     ids: list[str]
@@ -640,6 +660,7 @@ class _RunProgress:
     monitor: _MonitorAccumulator
     omega_feedforward: FloatArray
     n_captured: int = 0
+    v_sum: float = math.nan
 
     @staticmethod
     def start(n: int, ids: list[str], monitor: _MonitorAccumulator) -> _RunProgress:
@@ -710,7 +731,9 @@ class _LogBuffers:
         saturated: BoolArray,
         guard: BoolArray,
         omega_feedforward: FloatArray,
+        lyapunov: float | None = None,
     ) -> None:
+        """Store log sample k; ``lyapunov`` is V when the caller has it already."""
         self.t[k] = t
         self.pos[k] = state.position_m
         self.ori[k] = state.orientation_rad
@@ -719,7 +742,7 @@ class _LogBuffers:
         self.omega[k] = commands.omega_radps
         self.omega_ff[k] = omega_feedforward
         self.phi[k] = phi
-        self.v[k] = float(np.add.reduce(np.where(state.active, v_terms, 0.0)))
+        self.v[k] = fleet_lyapunov(state.active, v_terms) if lyapunov is None else lyapunov
         self.active[k] = state.active
         self.saturated[k] = saturated
         self.guard[k] = guard
