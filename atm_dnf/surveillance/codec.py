@@ -59,6 +59,16 @@ from pymavlink.dialects.v20 import common
 from atm_dnf.geodesy import WGS84_A_M, WGS84_E2, LocalFrame, geodetic_to_ecef
 from atm_dnf.state import FloatArray
 from atm_dnf.surveillance import fields
+from atm_dnf.surveillance.geodesy_kernel import (
+    adsb_fields,
+    adsb_velocity,
+    decoded_fields,
+    gpi_fields,
+    ground_speed,
+    inverse_residual,
+    inverse_start,
+    inverse_step,
+)
 from atm_dnf.surveillance.packet_arrays import PacketArrays
 from atm_dnf.surveillance.signing import (
     DEFAULT_EPOCH_UNIX_S,
@@ -126,7 +136,7 @@ class NedMap:
         self.frame = frame
         self.h0_m = frame.h0_m
         self._rotation_t = frame._rotation().T
-        self._origin = frame._origin_ecef()
+        self.origin = frame._origin_ecef()  # [m] ECEF, shape (3,)
 
     def geodetic_to_ned(
         self, lat_deg: FloatArray, lon_deg: FloatArray, h_m: FloatArray
@@ -137,10 +147,28 @@ class NedMap:
         ned[..., 2] = -(h - self.h0_m)
         return ned
 
+    def fields_to_ned(
+        self, lat_e7: np.ndarray, lon_e7: np.ndarray, alt_mm: np.ndarray
+    ) -> FloatArray:
+        """:meth:`geodetic_to_ned` of decoded lat, lon [degE7] and altitude [mm] fields,
+        shape (M,) each -> NED [m], shape (M, 3): one compiled pass and the rotation
+        (the same bits as ``geodetic_to_ned(dege7_to_deg(lat), ..., mm_to_m(alt))``)."""
+        m = len(lat_e7)
+        offset, down = np.empty((m, 3)), np.empty(m)
+        decoded_fields(lat_e7, lon_e7, alt_mm, self.origin, self.h0_m, offset, down)
+        ned = self.rotate(offset)
+        ned[:, 2] = down
+        return ned
+
     def ecef_to_ned(self, ecef_m: FloatArray) -> FloatArray:
         """ECEF [m], shape (M, 3) -> the frame's tangent-plane (north, east, down) [m]
         (down along the plane's normal, before :meth:`geodetic_to_ned` replaces it)."""
-        ned: FloatArray = (ecef_m - self._origin) @ self._rotation_t
+        return self.rotate(ecef_m - self.origin)
+
+    def rotate(self, offset_m: FloatArray) -> FloatArray:
+        """ECEF offsets from the origin [m], shape (M, 3) -> tangent-plane NED [m] (numpy's
+        matrix product: its bits)."""
+        ned: FloatArray = offset_m @ self._rotation_t
         return ned
 
 
@@ -174,29 +202,18 @@ def ned_to_geodetic(
     lat_deg, lon_deg, h_m : ndarray, shape (M,)
     """
     maps = to_ned or NedMap(frame)
-    ned = np.asarray(ned_m, dtype=float)
+    ned = np.ascontiguousarray(ned_m, dtype=float)
+    m = len(ned)
     h = frame.h0_m - ned[:, 2]
-    lat = np.full(len(ned), frame.lat0_deg)
-    lon = np.full(len(ned), frame.lon0_deg)
+    lat = np.full(m, frame.lat0_deg)
+    lon = np.full(m, frame.lon0_deg)
     res = ned[:, :2].copy()
-    s = np.sin(np.radians(lat))
-    w = np.sqrt(1.0 - WGS84_E2 * s * s)
-    n_cos = WGS84_A_M / w * np.cos(np.radians(lat))  # [m / rad of longitude]
+    w, n_cos, offset = np.empty(m), np.empty(m), np.empty((m, 3))
+    # compiled passes (geodesy_kernel); w ** 3 and the rotation stay numpy's (their bits)
+    inverse_start(lat, w, n_cos)
     for _ in range(INVERSE_MAX_STEPS):
-        meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**3  # [m / rad]
-        lat = lat + np.degrees(res[:, 0] / meridian)
-        lon = lon + np.degrees(res[:, 1] / n_cos)
-        # forward map at (lat, lon, 0); its terms are the next step's Jacobian
-        lat_r, lon_r = np.radians(lat), np.radians(lon)
-        s, c = np.sin(lat_r), np.cos(lat_r)
-        w = np.sqrt(1.0 - WGS84_E2 * s * s)
-        n = WGS84_A_M / w  # [m] prime-vertical radius
-        n_cos = n * c
-        ecef = np.stack(
-            [n_cos * np.cos(lon_r), n_cos * np.sin(lon_r), n * (1.0 - WGS84_E2) * s], axis=-1
-        )
-        res = ned[:, :2] - maps.ecef_to_ned(ecef)[:, :2]
-        if np.all(np.abs(res) < INVERSE_TOL_M):
+        inverse_step(res, w**3, n_cos, maps.origin, lat, lon, w, offset)
+        if inverse_residual(ned, maps.rotate(offset), res, INVERSE_TOL_M):
             return lat, lon, h
     return frame.ned_to_geodetic(ned)
 
@@ -345,47 +362,32 @@ class Broadcaster:
             return []
         pos = np.asarray(position_m, dtype=float)
         lat, lon, alt = ned_to_geodetic(self.frame, pos, self._to_ned)
-        v = np.asarray(velocity_mps, dtype=float)
+        v = np.ascontiguousarray(velocity_mps, dtype=float)
         adsb = self.message == ADSB_VEHICLE
-        ground_speed = np.hypot(v[:, 0], v[:, 1])  # [m/s] ADSB_VEHICLE's hor_velocity
-        # every saturating field in one quantisation (the fields' quantisers, element by element)
-        quantised = fields.saturate_rows(
-            [
-                (fields.lat_scaled(lat), fields.LAT_RANGE),
-                (fields.lon_scaled(lon), fields.LON_RANGE),
-                (fields.mm_scaled(alt), fields.MM_RANGE),
-            ]
-            + (
-                [
-                    (fields.cmps_scaled(ground_speed), fields.CMPS_U16_RANGE),
-                    (fields.cmps_scaled(-v[:, 2]), fields.CMPS_I16_RANGE),  # ver_velocity: UP
-                ]
-                if adsb
-                else [(fields.cmps_scaled(v[:, c]), fields.CMPS_I16_RANGE) for c in range(3)]
-                + [(fields.mm_scaled(-pos[:, 2]), fields.MM_RANGE)]  # relative_alt
-            )
-        )
-        lat_q, lon_q, alt_q = quantised[:3]
         att = np.asarray(attitude_rad, dtype=float)
         t_ms = fields.s_to_ms_u32_scalar(t_s)
         ts = signing_timestamp(t_s + self.timestamp_offset_s, self.epoch_unix_s)
-        sat = lat_q.saturated | lon_q.saturated | alt_q.saturated
         rows = np.asarray(index, dtype=np.int64)
+        # every saturating field quantised in one compiled pass (geodesy_kernel: the
+        # quantisers of fields, element by element); the course's arctan2 is numpy's
+        sat = np.empty(m, dtype=bool)
         # every field of the position message by name (pymavlink's), one value or one per row
         columns: dict[str, Any]
         if adsb:
-            hor_q, ver_q = quantised[3:]
-            course = np.where(ground_speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
-            sat = sat | hor_q.saturated | ver_q.saturated
+            speed = np.empty(m)  # [m/s] ADSB_VEHICLE's hor_velocity
+            ground_speed(v, speed)
+            course = np.where(speed > 0.0, np.arctan2(v[:, 1], v[:, 0]), att[:, 2])
+            q = np.empty((m, 6), dtype=np.int64)
+            adsb_fields(lat, lon, alt, v, speed, course, q, sat)
             columns = {
                 "ICAO_address": self._icao[rows],
-                "lat": lat_q.value,
-                "lon": lon_q.value,
+                "lat": q[:, 0],
+                "lon": q[:, 1],
                 "altitude_type": common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-                "altitude": alt_q.value,
-                "heading": fields.azimuth_to_cdeg(course),
-                "hor_velocity": hor_q.value,
-                "ver_velocity": ver_q.value,
+                "altitude": q[:, 2],
+                "heading": q[:, 3],
+                "hor_velocity": q[:, 4],
+                "ver_velocity": q[:, 5],
                 "callsign": self._callsigns[rows],
                 "emitter_type": common.ADSB_EMITTER_TYPE_UAV,
                 "tslc": 0,
@@ -393,18 +395,18 @@ class Broadcaster:
                 "squawk": 0,
             }
         else:
-            vx_q, vy_q, vz_q, rel_q = quantised[3:]
-            sat = sat | vx_q.saturated | vy_q.saturated | vz_q.saturated | rel_q.saturated
+            q = np.empty((m, 8), dtype=np.int64)
+            gpi_fields(lat, lon, alt, np.ascontiguousarray(pos), v, att[:, 2].copy(), q, sat)
             columns = {
                 "time_boot_ms": t_ms,
-                "lat": lat_q.value,
-                "lon": lon_q.value,
-                "alt": alt_q.value,
-                "relative_alt": rel_q.value,
-                "vx": vx_q.value,
-                "vy": vy_q.value,
-                "vz": vz_q.value,
-                "hdg": fields.azimuth_to_cdeg(att[:, 2]),
+                "lat": q[:, 0],
+                "lon": q[:, 1],
+                "alt": q[:, 2],
+                "relative_alt": q[:, 3],
+                "vx": q[:, 4],
+                "vy": q[:, 5],
+                "vz": q[:, 6],
+                "hdg": q[:, 7],
             }
         if body_rates_radps is None:
             r = np.array(
@@ -614,20 +616,20 @@ def position_fields(a: np.ndarray, g: np.ndarray, frame: LocalFrame | NedMap) ->
     ok_g = (g[:, 3] == fields.UINT16_MAX) | fields.cdeg_valid(g[:, 3])
     ok_type = ok_a if n_g == 0 else ok_g if n_a == 0 else np.concatenate([ok_a, ok_g])
     ok = ok_type & fields.dege7_valid(lat, lon)
-    ned = frame.geodetic_to_ned(
-        fields.dege7_to_deg(lat), fields.dege7_to_deg(lon), fields.mm_to_m(alt)
+    maps = frame if isinstance(frame, NedMap) else NedMap(frame)
+    ned = maps.fields_to_ned(lat, lon, alt)  # compiled (geodesy_kernel), the same bits
+    vel = np.empty((n_a + n_g, 3))
+    adsb_velocity(
+        a[:, 3],
+        a[:, 4],
+        a[:, 5],
+        flags,
+        ok_a,
+        _NEED_VELOCITY,
+        common.ADSB_FLAGS_VERTICAL_VELOCITY_VALID,
+        vel[:n_a],
     )
-    vel = np.zeros((n_a + n_g, 3))
-    has_h = (flags & _NEED_VELOCITY) == _NEED_VELOCITY
-    speed = np.where(has_h, fields.cmps_to_mps(a[:, 4]), 0.0)
-    course = fields.cdeg_to_azimuth(np.where(ok_a, a[:, 3], 0))
-    vel[:n_a, 0] = speed * np.cos(course)
-    vel[:n_a, 1] = speed * np.sin(course)
-    has_v = (flags & common.ADSB_FLAGS_VERTICAL_VELOCITY_VALID) != 0
-    vel[:n_a, 2] = np.where(has_v, fields.adsb_ver_velocity_to_down(a[:, 5]), 0.0)
-    vel[n_a:, 0] = fields.cmps_to_mps(g[:, 4])
-    vel[n_a:, 1] = fields.cmps_to_mps(g[:, 5])
-    vel[n_a:, 2] = fields.gpi_vz_to_down(g[:, 6])
+    vel[n_a:] = g[:, 4:7] / fields.CMPS_PER_MPS  # vx, vy, vz [cm/s], NED like the frame
     return PositionFields(ok, ned, vel, fields.ms_to_s(g[:, 7]))
 
 
