@@ -30,11 +30,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
+from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.surveillance.codec import StateUpdate
 from atm_dnf.surveillance.fields import icao_address
 from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
-from atm_dnf.surveillance.track_kernel import store_fleet_arrays
+from atm_dnf.surveillance.track_kernel import (
+    derived_directions,
+    derived_tracks,
+    store_fleet_arrays,
+)
 
 # Rejection reasons decided by the store
 OWN_ID = "own_system_id"
@@ -300,22 +304,19 @@ class ReportStore:
         """
         if self._derived is not None and self._derived[0] == self.version:
             return self._derived[1], self._derived[2], self._derived[3]
-        v = self.velocity_mps
-        speed = np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's own operations
-        att = self.attitude_rad
-        fwd = forward_unit_vector(att[..., 1], att[..., 2])
-        backwards = self.has_attitude & (speed > 0.0) & (np.add.reduce(fwd * v, axis=-1) < 0.0)
-        d = np.where(backwards[..., None], -v, v)
-        elevation = np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1]))
+        # two compiled passes (track_kernel) around numpy's arctan2 (its bits): the same
+        # values as the numpy expressions of the docstring's rule, element by element
+        shape = self.has_attitude.shape
+        speed, backwards = np.empty(shape), np.empty(shape, dtype=bool)
+        d, horizontal, up = np.empty((*shape, 3)), np.empty(shape), np.empty(shape)
+        att, has_att = self.attitude_rad, self.has_attitude
+        derived_directions(self.velocity_mps, att, has_att, speed, backwards, d, horizontal, up)
+        elevation = np.arctan2(up, horizontal)
         azimuth = np.arctan2(d[..., 1], d[..., 0])
-        still = speed == 0.0
-        elevation = np.where(still, np.where(self.has_attitude, att[..., 1], 0.0), elevation)
-        azimuth = np.where(still, np.where(self.has_attitude, att[..., 2], 0.0), azimuth)
-        bank = np.where(self.has_attitude, att[..., 0], 0.0)
-        orientation = np.empty(v.shape)
-        orientation[..., 0], orientation[..., 1], orientation[..., 2] = bank, elevation, azimuth
-        signed_speed = np.where(backwards, -speed, speed)
-        velocity = signed_speed[..., None] * forward_unit_vector(elevation, azimuth)
+        orientation, signed_speed, velocity = np.empty((*shape, 3)), np.empty(shape), d
+        derived_tracks(
+            speed, backwards, elevation, azimuth, att, has_att, orientation, signed_speed, velocity
+        )
         for shared in (orientation, signed_speed, velocity):  # every table of this version
             shared.flags.writeable = False
         self._derived = (self.version, orientation, signed_speed, velocity)

@@ -19,6 +19,8 @@ that build at every planner tick of lossy, latent and jittered runs).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -168,3 +170,97 @@ def store_fleet_arrays(
                 for c in range(3):
                     attitude_rad[r, k, c] = attitude_new[m, c]
     return stored_position, stored_attitude
+
+
+@njit(cache=True)
+def derived_directions(
+    velocity_mps: FloatArray,
+    attitude_rad: FloatArray,
+    has_attitude: BoolArray,
+    speed_out: FloatArray,
+    backwards_out: BoolArray,
+    direction_out: FloatArray,
+    horizontal_out: FloatArray,
+    up_out: FloatArray,
+) -> None:
+    """First pass of :meth:`~atm_dnf.surveillance.report_store.ReportStore.derived`, (R, S).
+
+    Parameters
+    ----------
+    velocity_mps, attitude_rad : ndarray, shape (R, S, 3)
+        Reported velocity [m/s] and (bank, elevation, azimuth) [rad].
+    has_attitude : ndarray of bool, shape (R, S)
+    speed_out : ndarray, shape (R, S)
+        Set to: ``|v|`` [m/s] (``sqrt((vx vx + vy vy) + vz vz)``, numpy's reduce).
+    backwards_out : ndarray of bool, shape (R, S)
+        Set to: the attitude's forward axis points against a non-zero v.
+    direction_out : ndarray, shape (R, S, 3)
+        Set to: v, or -v where backwards.
+    horizontal_out, up_out : ndarray, shape (R, S)
+        Set to: ``hypot(d_n, d_e)`` and ``-d_d`` of that direction (the caller's
+        ``arctan2`` arguments).
+    """
+    n_rx, n_slots = has_attitude.shape
+    for r in range(n_rx):
+        for s in range(n_slots):
+            v0, v1, v2 = velocity_mps[r, s, 0], velocity_mps[r, s, 1], velocity_mps[r, s, 2]
+            speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            el, az = attitude_rad[r, s, 1], attitude_rad[r, s, 2]
+            ce = math.cos(el)
+            along = math.cos(az) * ce * v0 + math.sin(az) * ce * v1 + -math.sin(el) * v2
+            back = has_attitude[r, s] and speed > 0.0 and along < 0.0
+            if back:
+                v0, v1, v2 = -v0, -v1, -v2
+            speed_out[r, s] = speed
+            backwards_out[r, s] = back
+            direction_out[r, s, 0] = v0
+            direction_out[r, s, 1] = v1
+            direction_out[r, s, 2] = v2
+            horizontal_out[r, s] = math.hypot(v0, v1)
+            up_out[r, s] = -v2
+
+
+@njit(cache=True)
+def derived_tracks(
+    speed: FloatArray,
+    backwards: BoolArray,
+    elevation: FloatArray,
+    azimuth: FloatArray,
+    attitude_rad: FloatArray,
+    has_attitude: BoolArray,
+    orientation_out: FloatArray,
+    signed_speed_out: FloatArray,
+    velocity_out: FloatArray,
+) -> None:
+    """Second pass of ``ReportStore.derived``: angles, signed speed and velocity, (R, S).
+
+    Parameters
+    ----------
+    speed, elevation, azimuth : ndarray, shape (R, S)
+        ``|v|`` and the angles of the direction (``arctan2`` of the first pass's outputs).
+    backwards, has_attitude : ndarray of bool, shape (R, S)
+    attitude_rad : ndarray, shape (R, S, 3)
+    orientation_out : ndarray, shape (R, S, 3)
+        Set to: (bank, elevation, azimuth) [rad]; the attitude's angles where v = 0.
+    signed_speed_out : ndarray, shape (R, S)
+        Set to: ``-|v|`` where backwards, else ``|v|`` [m/s].
+    velocity_out : ndarray, shape (R, S, 3)
+        Set to: ``signed_speed * J(elevation, azimuth)`` [m/s].
+    """
+    n_rx, n_slots = speed.shape
+    for r in range(n_rx):
+        for s in range(n_slots):
+            has = has_attitude[r, s]
+            el, az = elevation[r, s], azimuth[r, s]
+            if speed[r, s] == 0.0:
+                el = attitude_rad[r, s, 1] if has else 0.0
+                az = attitude_rad[r, s, 2] if has else 0.0
+            orientation_out[r, s, 0] = attitude_rad[r, s, 0] if has else 0.0
+            orientation_out[r, s, 1] = el
+            orientation_out[r, s, 2] = az
+            signed = -speed[r, s] if backwards[r, s] else speed[r, s]
+            signed_speed_out[r, s] = signed
+            ce = math.cos(el)
+            velocity_out[r, s, 0] = signed * (math.cos(az) * ce)
+            velocity_out[r, s, 1] = signed * (math.sin(az) * ce)
+            velocity_out[r, s, 2] = signed * -math.sin(el)
