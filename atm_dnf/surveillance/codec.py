@@ -70,6 +70,7 @@ from atm_dnf.surveillance.geodesy_kernel import (
     inverse_step,
 )
 from atm_dnf.surveillance.packet_arrays import PacketArrays
+from atm_dnf.surveillance.payload_kernel import fill_adsb, fill_attitude, fill_gpi
 from atm_dnf.surveillance.signing import (
     DEFAULT_EPOCH_UNIX_S,
     MALFORMED,
@@ -310,6 +311,7 @@ class Broadcaster:
         self._position_arrays = PacketArrays(
             common.MAVLink_adsb_vehicle_message if message == ADSB_VEHICLE else _GPI_MSG
         )
+        self._position_template = self._payload_template()
 
     def attitude_rates(self, k: int, t_s: float, attitude: Sequence[float]) -> tuple[float, ...]:
         """Rates of transmitter ``k``'s angles since its previous broadcast [rad/s], shape (3,).
@@ -418,12 +420,9 @@ class Broadcaster:
             t_prev, att_prev = self._previous_t_s, self._previous_attitude
             for k, a in zip(index, att.tolist(), strict=True):
                 t_prev[k], att_prev[k] = t_s, (a[0], a[1], a[2])
-        attitude_columns = {"time_boot_ms": t_ms, "roll": att[:, 0], "pitch": att[:, 1]}
-        attitude_columns["yaw"] = att[:, 2]
-        attitude_columns.update(rollspeed=r[:, 0], pitchspeed=r[:, 1], yawspeed=r[:, 2])
         saturated = sat.tolist()
         if self.packs_as_arrays:
-            packed = self._pack_arrays(index, attitude_columns, columns)
+            packed = self._pack_arrays(index, t_ms, att, r, q)
             if packed is not None:
                 return [
                     Datagram(self.identities[k].system_id, pair, flag)
@@ -457,20 +456,59 @@ class Broadcaster:
             )
         return out
 
+    def _payload_template(self) -> np.ndarray | None:
+        """Position payloads of every transmitter with the fields that never change
+        (identity, flags, types) set and the rest 0, shape (N,); None if some value
+        would not pack (then every packet goes through pymavlink)."""
+        n = len(self.identities)
+        zeros = np.zeros(n, dtype=np.int64)
+        columns: dict[str, Any] = dict.fromkeys(self._position_arrays.dtype.names or (), zeros)
+        if self.message == ADSB_VEHICLE:
+            columns.update(
+                ICAO_address=self._icao,
+                altitude_type=common.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+                callsign=self._callsigns,
+                emitter_type=common.ADSB_EMITTER_TYPE_UAV,
+                tslc=0,
+                flags=ADSB_FLAGS,
+                squawk=0,
+            )
+        return self._position_arrays.payloads(columns, n)
+
     def _pack_arrays(
-        self, index: Sequence[int], attitude: dict[str, Any], position: dict[str, Any]
+        self,
+        index: Sequence[int],
+        t_ms: int,
+        attitude: FloatArray,
+        rates: FloatArray,
+        position_fields: np.ndarray,
     ) -> list[tuple[bytes, bytes]] | None:
         """(ATTITUDE, position) packets of every transmitter in ``index``, unsigned, packed as
-        arrays (:mod:`atm_dnf.surveillance.packet_arrays`: pymavlink's bytes); advances
-        each one's sequence number by 2. None (nothing advanced) if struct would refuse
-        a value."""
+        arrays (:mod:`atm_dnf.surveillance.packet_arrays`: pymavlink's bytes, the payloads
+        filled by :mod:`~atm_dnf.surveillance.payload_kernel`); advances each one's
+        sequence number by 2. None (nothing advanced) if struct would refuse a value.
+
+        ``attitude``, ``rates``: (M, 3) [rad], [rad/s]; ``position_fields``: the quantised
+        fields of the position message, (M, 6) for ADSB_VEHICLE, (M, 8) otherwise."""
+        template = self._position_template
+        if template is None:
+            return None
+        m = len(index)
+        att_rec = np.zeros(m, dtype=self._attitude_arrays.dtype)
+        if not fill_attitude(
+            att_rec, t_ms, np.ascontiguousarray(attitude), np.ascontiguousarray(rates)
+        ):
+            return None
+        pos_rec = template[np.asarray(index, dtype=np.int64)]
+        if self.message == ADSB_VEHICLE:
+            fill_adsb(pos_rec, position_fields)
+        else:
+            fill_gpi(pos_rec, t_ms, position_fields)
         links = [self._links[k] for k in index]
         seq = np.array([link.seq for link in links], dtype=np.int64)
-        sysid = [self.identities[k].system_id for k in index]
-        att = self._attitude_arrays.pack(attitude, seq.tolist(), sysid, COMPONENT_ID)
-        pos = self._position_arrays.pack(position, ((seq + 1) % 256).tolist(), sysid, COMPONENT_ID)
-        if att is None or pos is None:
-            return None
+        sysid = np.array([self.identities[k].system_id for k in index], dtype=np.int64)
+        att = self._attitude_arrays.frame(att_rec, seq, sysid, COMPONENT_ID)
+        pos = self._position_arrays.frame(pos_rec, (seq + 1) % 256, sysid, COMPONENT_ID)
         for link, s in zip(links, seq.tolist(), strict=True):
             link.seq = (s + 2) % 256
         return list(zip(att, pos, strict=True))

@@ -184,10 +184,15 @@ class PacketArrays:
         list of bytes, length M, or None
             None if ``struct.pack`` would refuse some value (pack with pymavlink).
         """
-        m = len(seq)
-        rec = self.payloads(columns, m)
+        rec = self.payloads(columns, len(seq))
         if rec is None:
             return None
+        return self.frame(rec, seq, system_id, component_id)
+
+    def frame(self, rec: np.ndarray, seq: Any, system_id: Any, component_id: int) -> list[bytes]:
+        """The packets of filled payloads ``rec`` (:attr:`dtype`, shape (M,)), as :meth:`pack`
+        (``seq`` and ``system_id``: M integers each)."""
+        m = len(rec)
         size = self.size
         out = np.empty((m, HEADER_BYTES + size + CRC_BYTES), dtype=np.uint8)
         lengths = np.empty(m, dtype=np.int64)
