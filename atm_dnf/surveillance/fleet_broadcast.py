@@ -32,7 +32,14 @@ from pymavlink.dialects.v20 import common
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.state import FloatArray
 from atm_dnf.surveillance import fields
-from atm_dnf.surveillance.codec import MAX_ABS_ANGLE_RAD, NedMap, position_fields
+from atm_dnf.surveillance.codec import (
+    _NEED_POSITION,
+    _NEED_VELOCITY,
+    MAX_ABS_ANGLE_RAD,
+    NedMap,
+    position_fields,
+)
+from atm_dnf.surveillance.geodesy_kernel import fleet_adsb, fleet_gpi
 from atm_dnf.surveillance.packet_arrays import PacketArrays
 
 
@@ -259,18 +266,56 @@ def unpack_fleet(
     pos = position_arrays.unpack([d[1] for d in packets])
     if att is None or pos is None or not np.array_equal(att[1], pos[1]):
         return None
-    a, p = att[0], pos[0]
-    angles = np.column_stack([a["roll"], a["pitch"], a["yaw"]]).astype(float)
-    if not (np.isfinite(angles) & (np.abs(angles) <= MAX_ABS_ANGLE_RAD)).all():
-        return None
+    # one compiled pass (geodesy_kernel.fleet_*: the operations of position_fields, row by
+    # row) and the frame rotation
+    maps = frame if isinstance(frame, NedMap) else NedMap(frame)
+    angles, t_attitude = np.empty((m, 3)), np.empty(m)
+    offset, down, velocity = np.empty((m, 3)), np.empty(m), np.empty((m, 3))
     is_adsb = kind == _ADSB.id
-    names = _ADSB_NAMES if is_adsb else _GPI_NAMES
-    return _fleet_broadcast(
-        np.column_stack([p[n] for n in names]).astype(np.int64),
-        is_adsb,
-        frame,
+    icao = np.full(m, -1, dtype=np.int64)
+    t_position = t_attitude if is_adsb else np.empty(m)
+    if is_adsb:
+        ok = fleet_adsb(
+            att[0],
+            pos[0],
+            maps.origin,
+            maps.h0_m,
+            MAX_ABS_ANGLE_RAD,
+            _NEED_POSITION,
+            common.ADSB_FLAGS_VALID_HEADING,
+            _NEED_VELOCITY,
+            common.ADSB_FLAGS_VERTICAL_VELOCITY_VALID,
+            angles,
+            t_attitude,
+            offset,
+            down,
+            velocity,
+            icao,
+        )
+    else:
+        ok = fleet_gpi(
+            att[0],
+            pos[0],
+            maps.origin,
+            maps.h0_m,
+            MAX_ABS_ANGLE_RAD,
+            angles,
+            t_attitude,
+            offset,
+            down,
+            velocity,
+            t_position,
+        )
+    if not ok:
+        return None
+    position = maps.rotate(offset)
+    position[:, 2] = down
+    return FleetBroadcast(
         system_id=att[1],
-        icao=p["ICAO_address"].astype(np.int64) if is_adsb else None,
-        t_attitude_ms=a["time_boot_ms"].astype(np.int64),
+        icao=icao,
+        t_position_s=t_position,
+        position_m=position,
+        velocity_mps=velocity,
+        t_attitude_s=t_attitude,
         attitude_rad=angles,
     )

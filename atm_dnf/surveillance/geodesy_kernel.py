@@ -304,3 +304,156 @@ def adsb_velocity(
         out[i, 0] = speed * math.cos(course)
         out[i, 1] = speed * math.sin(course)
         out[i, 2] = -(ver_cmps[i] / CMPS_PER_MPS) if (f & vertical_valid) != 0 else 0.0
+
+
+# --- decoder: a whole fleet broadcast instant (fleet_broadcast.unpack_fleet) ---------------
+
+
+@njit(cache=True)
+def _offset_row(
+    lat_e7: int,
+    lon_e7: int,
+    alt_mm: int,
+    origin: FloatArray,
+    h0_m: float,
+    i: int,
+    offset_out: FloatArray,
+    down_out: FloatArray,
+) -> None:
+    """Row ``i`` of :func:`decoded_fields`."""
+    lat = lat_e7 / DEGE7_PER_DEG * RAD_PER_DEG
+    lon = lon_e7 / DEGE7_PER_DEG * RAD_PER_DEG
+    sl, cl = math.sin(lat), math.cos(lat)
+    n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+    offset_out[i, 0] = (n + 0.0) * cl * math.cos(lon) - origin[0]
+    offset_out[i, 1] = (n + 0.0) * cl * math.sin(lon) - origin[1]
+    offset_out[i, 2] = (n * (1.0 - WGS84_E2) + 0.0) * sl - origin[2]
+    down_out[i] = -(alt_mm / MM_PER_M - h0_m)
+
+
+@njit(cache=True)
+def _attitude_rows(
+    att: np.ndarray, max_abs_rad: float, angles_out: FloatArray, t_out: FloatArray
+) -> bool:
+    """Angles (M, 3) [rad] and times (M,) [s] of ATTITUDE payloads; False if an angle is
+    not finite or beyond ``max_abs_rad``."""
+    for i in range(att.shape[0]):
+        row = att[i]
+        angles_out[i, 0] = row.roll
+        angles_out[i, 1] = row.pitch
+        angles_out[i, 2] = row.yaw
+        for c in range(3):
+            a = angles_out[i, c]
+            if not (math.isfinite(a) and abs(a) <= max_abs_rad):
+                return False
+        t_out[i] = row.time_boot_ms / 1000.0
+    return True
+
+
+@njit(cache=True)
+def _dege7_valid(lat_e7: int, lon_e7: int) -> bool:
+    return abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
+
+
+@njit(cache=True)
+def fleet_adsb(
+    att: np.ndarray,
+    pos: np.ndarray,
+    origin: FloatArray,
+    h0_m: float,
+    max_abs_rad: float,
+    need_position: int,
+    heading_valid: int,
+    need_velocity: int,
+    vertical_valid: int,
+    angles_out: FloatArray,
+    t_out: FloatArray,
+    offset_out: FloatArray,
+    down_out: FloatArray,
+    velocity_out: FloatArray,
+    icao_out: np.ndarray,
+) -> bool:
+    """A plain broadcast instant of M (ATTITUDE, ADSB_VEHICLE) pairs in SI units.
+
+    What ``fleet_broadcast.interpret_fleet`` makes of them (through
+    ``codec.position_fields``), up to the frame rotation: False where that gives None
+    (an angle beyond ``max_abs_rad`` or not finite, position flags missing, an
+    impossible heading or lat/lon).
+
+    Parameters
+    ----------
+    att, pos : structured ndarray, shape (M,)
+        ATTITUDE and ADSB_VEHICLE payloads (``PacketArrays.unpack``).
+    origin, h0_m : ndarray (3,), float
+        ECEF origin [m] and altitude of z = 0 [m] of the frame.
+    max_abs_rad : float
+        Largest plausible |angle| [rad].
+    need_position, heading_valid, need_velocity, vertical_valid : int
+        ADSB flag masks (codec's ``_NEED_POSITION``, ``ADSB_FLAGS_VALID_HEADING``,
+        ``_NEED_VELOCITY``, ``ADSB_FLAGS_VERTICAL_VELOCITY_VALID``).
+    angles_out : ndarray, shape (M, 3)
+        Set to: roll, pitch, yaw [rad].
+    t_out : ndarray, shape (M,)
+        Set to: ATTITUDE time [s] (also the position's).
+    offset_out, down_out : ndarray, shapes (M, 3), (M,)
+        Set to: ECEF offset from the origin [m] and down [m] (:func:`decoded_fields`).
+    velocity_out : ndarray, shape (M, 3)
+        Set to: NED velocity [m/s] (:func:`adsb_velocity`).
+    icao_out : ndarray of int64, shape (M,)
+        Set to: ICAO addresses.
+    """
+    if not _attitude_rows(att, max_abs_rad, angles_out, t_out):
+        return False
+    for i in range(pos.shape[0]):
+        row = pos[i]
+        f = np.int64(row.flags)
+        heading = np.int64(row.heading)
+        lat, lon = np.int64(row.lat), np.int64(row.lon)
+        ok_type = (f & need_position) == need_position and (
+            (f & heading_valid) == 0 or 0 <= heading < 36000
+        )
+        if not (ok_type and _dege7_valid(lat, lon)):
+            return False
+        _offset_row(lat, lon, np.int64(row.altitude), origin, h0_m, i, offset_out, down_out)
+        hor = np.int64(row.hor_velocity)
+        speed = hor / CMPS_PER_MPS if (f & need_velocity) == need_velocity else 0.0
+        course = _cdeg_to_azimuth(float(heading))
+        velocity_out[i, 0] = speed * math.cos(course)
+        velocity_out[i, 1] = speed * math.sin(course)
+        ver = np.int64(row.ver_velocity)
+        velocity_out[i, 2] = -(ver / CMPS_PER_MPS) if (f & vertical_valid) != 0 else 0.0
+        icao_out[i] = np.int64(row.ICAO_address)
+    return True
+
+
+@njit(cache=True)
+def fleet_gpi(
+    att: np.ndarray,
+    pos: np.ndarray,
+    origin: FloatArray,
+    h0_m: float,
+    max_abs_rad: float,
+    angles_out: FloatArray,
+    t_out: FloatArray,
+    offset_out: FloatArray,
+    down_out: FloatArray,
+    velocity_out: FloatArray,
+    t_position_out: FloatArray,
+) -> bool:
+    """:func:`fleet_adsb` for (ATTITUDE, GLOBAL_POSITION_INT) pairs; ``t_position_out``
+    (M,) is set to the position messages' own times [s]; False also for an impossible
+    ``hdg`` (neither 65535 nor 0..35999)."""
+    if not _attitude_rows(att, max_abs_rad, angles_out, t_out):
+        return False
+    for i in range(pos.shape[0]):
+        row = pos[i]
+        hdg = np.int64(row.hdg)
+        lat, lon = np.int64(row.lat), np.int64(row.lon)
+        if not ((hdg == 65535 or 0 <= hdg < 36000) and _dege7_valid(lat, lon)):
+            return False
+        _offset_row(lat, lon, np.int64(row.alt), origin, h0_m, i, offset_out, down_out)
+        velocity_out[i, 0] = np.int64(row.vx) / CMPS_PER_MPS
+        velocity_out[i, 1] = np.int64(row.vy) / CMPS_PER_MPS
+        velocity_out[i, 2] = np.int64(row.vz) / CMPS_PER_MPS
+        t_position_out[i] = np.int64(row.time_boot_ms) / 1000.0
+    return True
