@@ -28,7 +28,7 @@ def x25_crc(data: np.ndarray, start: int, stop: int, extra: int) -> int:
     """CRC-16/MCRF4XX of ``data[start:stop]`` followed by the byte ``extra`` (uint8 array)."""
     crc = X25_START
     for i in range(start, stop + 1):
-        b = data[i] if i < stop else extra
+        b = int(data[i]) if i < stop else extra  # a Python int without the JIT too
         tmp = (b ^ (crc & 0xFF)) & 0xFF
         tmp = (tmp ^ (tmp << 4)) & 0xFF
         crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF

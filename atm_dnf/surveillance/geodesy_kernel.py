@@ -142,7 +142,8 @@ def _position_fields_out(
     """lat, lon [degE7] and altitude [mm] of row ``i`` into ``out[i, 0:3]``; saturated?"""
     q, s0 = _quantise(lat_deg[i] * DEGE7_PER_DEG, LAT_LO, LAT_HI)
     out[i, 0] = q
-    wrapped = (lon_deg[i] + 180.0) % 360.0 - 180.0
+    lon = lon_deg[i]  # inf and NaN saturate as NaN does (without the remainder's warning)
+    wrapped = (lon + 180.0) % 360.0 - 180.0 if math.isfinite(lon) else lon
     q, s1 = _quantise(wrapped * DEGE7_PER_DEG, LON_LO, LON_HI)
     out[i, 1] = q
     q, s2 = _quantise(alt_m[i] * MM_PER_M, I32_LO, I32_HI)
@@ -339,14 +340,14 @@ def _attitude_rows(
     not finite or beyond ``max_abs_rad``."""
     for i in range(att.shape[0]):
         row = att[i]
-        angles_out[i, 0] = row.roll
-        angles_out[i, 1] = row.pitch
-        angles_out[i, 2] = row.yaw
+        angles_out[i, 0] = row["roll"]
+        angles_out[i, 1] = row["pitch"]
+        angles_out[i, 2] = row["yaw"]
         for c in range(3):
             a = angles_out[i, c]
             if not (math.isfinite(a) and abs(a) <= max_abs_rad):
                 return False
-        t_out[i] = row.time_boot_ms / 1000.0
+        t_out[i] = np.int64(row["time_boot_ms"]) / 1000.0
     return True
 
 
@@ -406,23 +407,23 @@ def fleet_adsb(
         return False
     for i in range(pos.shape[0]):
         row = pos[i]
-        f = np.int64(row.flags)
-        heading = np.int64(row.heading)
-        lat, lon = np.int64(row.lat), np.int64(row.lon)
+        f = np.int64(row["flags"])
+        heading = np.int64(row["heading"])
+        lat, lon = np.int64(row["lat"]), np.int64(row["lon"])
         ok_type = (f & need_position) == need_position and (
             (f & heading_valid) == 0 or 0 <= heading < 36000
         )
         if not (ok_type and _dege7_valid(lat, lon)):
             return False
-        _offset_row(lat, lon, np.int64(row.altitude), origin, h0_m, i, offset_out, down_out)
-        hor = np.int64(row.hor_velocity)
+        _offset_row(lat, lon, np.int64(row["altitude"]), origin, h0_m, i, offset_out, down_out)
+        hor = np.int64(row["hor_velocity"])
         speed = hor / CMPS_PER_MPS if (f & need_velocity) == need_velocity else 0.0
         course = _cdeg_to_azimuth(float(heading))
         velocity_out[i, 0] = speed * math.cos(course)
         velocity_out[i, 1] = speed * math.sin(course)
-        ver = np.int64(row.ver_velocity)
+        ver = np.int64(row["ver_velocity"])
         velocity_out[i, 2] = -(ver / CMPS_PER_MPS) if (f & vertical_valid) != 0 else 0.0
-        icao_out[i] = np.int64(row.ICAO_address)
+        icao_out[i] = np.int64(row["ICAO_address"])
     return True
 
 
@@ -447,13 +448,13 @@ def fleet_gpi(
         return False
     for i in range(pos.shape[0]):
         row = pos[i]
-        hdg = np.int64(row.hdg)
-        lat, lon = np.int64(row.lat), np.int64(row.lon)
+        hdg = np.int64(row["hdg"])
+        lat, lon = np.int64(row["lat"]), np.int64(row["lon"])
         if not ((hdg == 65535 or 0 <= hdg < 36000) and _dege7_valid(lat, lon)):
             return False
-        _offset_row(lat, lon, np.int64(row.alt), origin, h0_m, i, offset_out, down_out)
-        velocity_out[i, 0] = np.int64(row.vx) / CMPS_PER_MPS
-        velocity_out[i, 1] = np.int64(row.vy) / CMPS_PER_MPS
-        velocity_out[i, 2] = np.int64(row.vz) / CMPS_PER_MPS
-        t_position_out[i] = np.int64(row.time_boot_ms) / 1000.0
+        _offset_row(lat, lon, np.int64(row["alt"]), origin, h0_m, i, offset_out, down_out)
+        velocity_out[i, 0] = np.int64(row["vx"]) / CMPS_PER_MPS
+        velocity_out[i, 1] = np.int64(row["vy"]) / CMPS_PER_MPS
+        velocity_out[i, 2] = np.int64(row["vz"]) / CMPS_PER_MPS
+        t_position_out[i] = np.int64(row["time_boot_ms"]) / 1000.0
     return True

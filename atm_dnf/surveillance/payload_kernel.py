@@ -54,13 +54,13 @@ def fill_attitude(
             if not (_fits_float32(attitude_rad[i, c]) and _fits_float32(rates_radps[i, c])):
                 return False
         row = rec[i]
-        row.time_boot_ms = time_boot_ms
-        row.roll = attitude_rad[i, 0]
-        row.pitch = attitude_rad[i, 1]
-        row.yaw = attitude_rad[i, 2]
-        row.rollspeed = rates_radps[i, 0]
-        row.pitchspeed = rates_radps[i, 1]
-        row.yawspeed = rates_radps[i, 2]
+        row["time_boot_ms"] = time_boot_ms
+        row["roll"] = attitude_rad[i, 0]
+        row["pitch"] = attitude_rad[i, 1]
+        row["yaw"] = attitude_rad[i, 2]
+        row["rollspeed"] = rates_radps[i, 0]
+        row["pitchspeed"] = rates_radps[i, 1]
+        row["yawspeed"] = rates_radps[i, 2]
     return True
 
 
@@ -78,12 +78,12 @@ def fill_adsb(rec: np.ndarray, fields: np.ndarray) -> None:
     """
     for i in range(rec.shape[0]):
         row = rec[i]
-        row.lat = fields[i, 0]
-        row.lon = fields[i, 1]
-        row.altitude = fields[i, 2]
-        row.heading = fields[i, 3]
-        row.hor_velocity = fields[i, 4]
-        row.ver_velocity = fields[i, 5]
+        row["lat"] = fields[i, 0]
+        row["lon"] = fields[i, 1]
+        row["altitude"] = fields[i, 2]
+        row["heading"] = fields[i, 3]
+        row["hor_velocity"] = fields[i, 4]
+        row["ver_velocity"] = fields[i, 5]
 
 
 @njit(cache=True)
@@ -101,12 +101,12 @@ def fill_gpi(rec: np.ndarray, time_boot_ms: int, fields: np.ndarray) -> None:
     """
     for i in range(rec.shape[0]):
         row = rec[i]
-        row.time_boot_ms = time_boot_ms
-        row.lat = fields[i, 0]
-        row.lon = fields[i, 1]
-        row.alt = fields[i, 2]
-        row.relative_alt = fields[i, 3]
-        row.vx = fields[i, 4]
-        row.vy = fields[i, 5]
-        row.vz = fields[i, 6]
-        row.hdg = fields[i, 7]
+        row["time_boot_ms"] = time_boot_ms
+        row["lat"] = fields[i, 0]
+        row["lon"] = fields[i, 1]
+        row["alt"] = fields[i, 2]
+        row["relative_alt"] = fields[i, 3]
+        row["vx"] = fields[i, 4]
+        row["vy"] = fields[i, 5]
+        row["vz"] = fields[i, 6]
+        row["hdg"] = fields[i, 7]
