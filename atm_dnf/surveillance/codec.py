@@ -300,8 +300,8 @@ class Broadcaster:
         ]
         # per transmitter: time [s] (NaN: none yet) and (bank, elevation, azimuth) [rad] of
         # its previous broadcast
-        self._previous_t_s = [math.nan] * len(self.identities)
-        self._previous_attitude = [(0.0, 0.0, 0.0)] * len(self.identities)
+        self._previous_t_s = np.full(len(self.identities), math.nan)
+        self._previous_attitude = np.zeros((len(self.identities), 3))
         # unsigned packets are packed as arrays (the same bytes); False: every packet through
         # pymavlink's message objects (the reference; signed packets always are)
         self.packs_as_arrays = key is None
@@ -320,7 +320,8 @@ class Broadcaster:
         broadcast (or a repeated time). Records this broadcast for the next one.
         """
         now = (float(attitude[0]), float(attitude[1]), float(attitude[2]))
-        t_previous, previous = self._previous_t_s[k], self._previous_attitude[k]
+        t_previous = float(self._previous_t_s[k])
+        previous = tuple(self._previous_attitude[k].tolist())
         self._previous_t_s[k] = t_s
         self._previous_attitude[k] = now
         if math.isnan(t_previous) or t_s <= t_previous:
@@ -417,9 +418,8 @@ class Broadcaster:
             ).reshape(m, 3)
         else:
             r = np.asarray(body_rates_radps, dtype=float).reshape(m, 3)
-            t_prev, att_prev = self._previous_t_s, self._previous_attitude
-            for k, a in zip(index, att.tolist(), strict=True):
-                t_prev[k], att_prev[k] = t_s, (a[0], a[1], a[2])
+            self._previous_t_s[rows] = t_s
+            self._previous_attitude[rows] = att
         saturated = sat.tolist()
         if self.packs_as_arrays:
             packed = self._pack_arrays(index, t_ms, att, r, q)

@@ -244,15 +244,10 @@ class Receiver:
 
     def _plain_fleet(self, fleet: FleetBroadcast, datagrams: Sequence[Datagram]) -> bool:
         """Every datagram says what its own fleet sender is (system id and ICAO address)."""
-        store = self.store
-        for sysid, icao, d in zip(
-            fleet.system_id.tolist(), fleet.icao.tolist(), datagrams, strict=True
-        ):
-            if sysid != d.system_id or store.fleet_slot(sysid) is None:
-                return False
-            if icao >= 0 and icao != store.expected_icao(sysid):
-                return False
-        return True
+        if not np.array_equal(fleet.system_id, [d.system_id for d in datagrams]):
+            return False
+        slots, icao = self.store.fleet_slots(fleet.system_id)
+        return bool((slots >= 0).all() and ((fleet.icao < 0) | (fleet.icao == icao)).all())
 
     def receive_fleet(self, fleet: FleetBroadcast, to: BoolArray) -> None:
         """Every receiver takes its copies of a plain fleet broadcast at once.
@@ -268,7 +263,7 @@ class Receiver:
         key = fleet.system_id.tobytes()
         slots = self._fleet_slots.get(key)
         if slots is None:  # the same senders at most broadcasts: their slots are kept
-            slots = np.array([self.store.fleet_slot(s) for s in fleet.system_id.tolist()])
+            slots = self.store.fleet_slots(fleet.system_id)[0]
             self._fleet_slots = {key: slots}
         self.store.apply_fleet_arrays(slots, fleet, to)
 

@@ -72,6 +72,11 @@ class ReportStore:
         self.n_receivers, self.n_slots = r, s
         self._slot_of = {sid: k for k, sid in enumerate(self.fleet_system_ids)}
         self._icao = {sid: icao_address(sid) for sid in self.fleet_system_ids}
+        # by system id 0..255: fleet slot (-1: not in the fleet) and registered ICAO address
+        self._slot_table = np.full(256, -1, dtype=np.int64)
+        self._icao_table = np.full(256, -1, dtype=np.int64)
+        for sid, k in self._slot_of.items():
+            self._slot_table[sid], self._icao_table[sid] = k, self._icao[sid]
         self.foreign_ids = np.zeros((r, self.n_foreign), dtype=np.int64)  # 0 = free slot
         self.has_position = np.zeros((r, s), dtype=bool)
         self.t_position_s = np.full((r, s), -np.inf)
@@ -249,6 +254,11 @@ class ReportStore:
     def fleet_slot(self, system_id: int) -> int | None:
         """Slot of a fleet system id (None if not in the fleet)."""
         return self._slot_of.get(system_id)
+
+    def fleet_slots(self, system_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fleet_slot` and :meth:`expected_icao` of MAVLink system ids (0..255),
+        shape (M,) each: -1 where the id is not in the fleet."""
+        return self._slot_table[system_ids], self._icao_table[system_ids]
 
     def expected_icao(self, system_id: int) -> int:
         """Registered ICAO address of a fleet system id."""
