@@ -40,7 +40,7 @@ from atm_dnf.surveillance.codec import (
     position_fields,
 )
 from atm_dnf.surveillance.geodesy_kernel import fleet_adsb, fleet_gpi
-from atm_dnf.surveillance.packet_arrays import PacketArrays
+from atm_dnf.surveillance.packet_arrays import PacketArrays, unpack_pairs
 
 
 @dataclass(frozen=True)
@@ -242,9 +242,10 @@ def unpack_fleet(
 ) -> FleetBroadcast | None:
     """:func:`unpack_plain` of every packet, then :func:`interpret_fleet`, as arrays.
 
-    The packets of each type are checked and read together
-    (:meth:`~atm_dnf.surveillance.packet_arrays.PacketArrays.unpack`: the checks of
-    :func:`unpack_plain`, pymavlink's payload layout); the same result as the two
+    The packets are checked and read in one compiled call
+    (:func:`~atm_dnf.surveillance.packet_arrays.unpack_pairs`: the checks of
+    :func:`unpack_plain`, pymavlink's payload layout) and their fields converted in
+    another (:mod:`~atm_dnf.surveillance.geodesy_kernel`); the same result as the two
     functions (tested), or None where they would give None.
 
     Parameters
@@ -262,10 +263,10 @@ def unpack_fleet(
     position_arrays = _POSITION_ARRAYS.get(kind)
     if position_arrays is None:
         return None
-    att = _ATTITUDE_ARRAYS.unpack([d[0] for d in packets])
-    pos = position_arrays.unpack([d[1] for d in packets])
-    if att is None or pos is None or not np.array_equal(att[1], pos[1]):
+    pairs = unpack_pairs(_ATTITUDE_ARRAYS, position_arrays, packets)
+    if pairs is None:
         return None
+    att_payloads, pos_payloads, system_id = pairs
     # one compiled pass (geodesy_kernel.fleet_*: the operations of position_fields, row by
     # row) and the frame rotation
     maps = frame if isinstance(frame, NedMap) else NedMap(frame)
@@ -276,8 +277,8 @@ def unpack_fleet(
     t_position = t_attitude if is_adsb else np.empty(m)
     if is_adsb:
         ok = fleet_adsb(
-            att[0],
-            pos[0],
+            att_payloads,
+            pos_payloads,
             maps.origin,
             maps.h0_m,
             MAX_ABS_ANGLE_RAD,
@@ -294,8 +295,8 @@ def unpack_fleet(
         )
     else:
         ok = fleet_gpi(
-            att[0],
-            pos[0],
+            att_payloads,
+            pos_payloads,
             maps.origin,
             maps.h0_m,
             MAX_ABS_ANGLE_RAD,
@@ -311,7 +312,7 @@ def unpack_fleet(
     position = maps.rotate(offset)
     position[:, 2] = down
     return FleetBroadcast(
-        system_id=att[1],
+        system_id=system_id,
         icao=icao,
         t_position_s=t_position,
         position_m=position,

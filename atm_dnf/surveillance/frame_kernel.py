@@ -137,3 +137,78 @@ def read_packets(
             payload[r, i] = blob[a + HEADER_BYTES + i] if i < plen else 0
         system_id[r] = blob[a + 5]
     return True
+
+
+@njit(cache=True)
+def _read_one(
+    blob: np.ndarray,
+    a: int,
+    n: int,
+    msg_id: int,
+    crc_extra: int,
+    payload: np.ndarray,
+    row: int,
+) -> int:
+    """:func:`read_packets` of the packet at ``blob[a:a + n]`` into ``payload[row]``; its
+    system id, or -1 if it is not a plain packet of ``msg_id``."""
+    size = payload.shape[1]
+    if n < HEADER_BYTES + CRC_BYTES or blob[a] != MAGIC_V2 or blob[a + 2] != 0:
+        return -1
+    plen = n - HEADER_BYTES - CRC_BYTES
+    if blob[a + 1] != plen:
+        return -1
+    mid = blob[a + 7] | (np.int64(blob[a + 8]) << 8) | (np.int64(blob[a + 9]) << 16)
+    if mid != msg_id:
+        return -1
+    end = a + HEADER_BYTES + plen
+    crc = x25_crc(blob, a + 1, end, crc_extra)
+    if crc != (blob[end] | (np.int64(blob[end + 1]) << 8)):
+        return -1
+    for i in range(size):
+        payload[row, i] = blob[a + HEADER_BYTES + i] if i < plen else 0
+    return np.int64(blob[a + 5])
+
+
+@njit(cache=True)
+def read_pairs(
+    blob: np.ndarray,
+    lengths: np.ndarray,
+    first_id: int,
+    first_extra: int,
+    second_id: int,
+    second_extra: int,
+    first_payload: np.ndarray,
+    second_payload: np.ndarray,
+    system_id: np.ndarray,
+) -> bool:
+    """:func:`read_packets` of M datagrams of two packets each (a broadcast instant).
+
+    Parameters
+    ----------
+    blob : ndarray of uint8
+        The packets back to back, datagram by datagram.
+    lengths : ndarray of int64, shape (2 M,)
+        Length of each packet [bytes].
+    first_id, first_extra, second_id, second_extra : int
+        Message id and CRC extra byte of each datagram's first and second packet.
+    first_payload, second_payload : ndarray of uint8, shapes (M, P1), (M, P2)
+        Set to: the payloads, zero-padded to full size.
+    system_id : ndarray of int64, shape (M,)
+        Set to: each datagram's system id.
+
+    Returns
+    -------
+    bool
+        Every packet is plain (as :func:`read_packets` checks) and of its type, and the
+        two packets of each datagram have the same system id.
+    """
+    a = 0
+    for m in range(first_payload.shape[0]):
+        n1, n2 = lengths[2 * m], lengths[2 * m + 1]
+        s1 = _read_one(blob, a, n1, first_id, first_extra, first_payload, m)
+        s2 = _read_one(blob, a + n1, n2, second_id, second_extra, second_payload, m)
+        if s1 < 0 or s1 != s2:
+            return False
+        system_id[m] = s1
+        a += n1 + n2
+    return True

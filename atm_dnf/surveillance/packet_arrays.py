@@ -42,6 +42,7 @@ from atm_dnf.surveillance.frame_kernel import (
     HEADER_BYTES,
     frame_packets,
     read_packets,
+    read_pairs,
 )
 
 _STRUCT_CODES = {
@@ -238,3 +239,41 @@ class PacketArrays:
             sysids,
         )
         return (payloads, sysids) if ok else None
+
+
+def unpack_pairs(
+    first: PacketArrays, second: PacketArrays, datagrams: Sequence[Sequence[bytes]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:meth:`PacketArrays.unpack` of M datagrams of exactly two packets each, a packet of
+    ``first``'s type then one of ``second``'s, with one compiled call.
+
+    Returns
+    -------
+    first_payloads, second_payloads : structured ndarray, shape (M,)
+        The payloads (``first.dtype``, ``second.dtype``).
+    system_id : ndarray of int64, shape (M,)
+    None
+        If some packet is not plain or not of its type, or the two system ids of a
+        datagram differ (where the two ``unpack`` calls would give None or differing
+        system ids).
+    """
+    m = len(datagrams)
+    flat = [p for d in datagrams for p in d]
+    if len(flat) != 2 * m:
+        return None
+    lengths = np.array([len(p) for p in flat], dtype=np.int64)
+    blob = np.frombuffer(b"".join(flat), dtype=np.uint8)
+    a, b = np.empty(m, dtype=first.dtype), np.empty(m, dtype=second.dtype)
+    sysids = np.empty(m, dtype=np.int64)
+    ok = read_pairs(
+        blob,
+        lengths,
+        first.msg_id,
+        first.crc_extra,
+        second.msg_id,
+        second.crc_extra,
+        a.view(np.uint8).reshape(m, first.size),
+        b.view(np.uint8).reshape(m, second.size),
+        sysids,
+    )
+    return (a, b, sysids) if ok else None
