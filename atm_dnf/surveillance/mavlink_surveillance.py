@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -200,6 +201,7 @@ class MavlinkSurveillance(Surveillance):
             ],
             (n, n + self.n_foreign),
         ).copy()
+        self._radius_table.flags.writeable = False
         self._init_state()
 
     @classmethod
@@ -257,6 +259,10 @@ class MavlinkSurveillance(Surveillance):
             )
             for spec in s.intruders
         ]
+        # divides every period: a tick it does not divide is a multiple of none (nothing due)
+        self._due_every = math.gcd(
+            self._heartbeat_every, self.period_ticks, *(i.period_ticks for i in self.intruders)
+        )
         self.store = ReportStore(
             [ident.system_id for ident in self.identities], range(n), self.n_foreign
         )
@@ -294,18 +300,21 @@ class MavlinkSurveillance(Surveillance):
         if tick != self._last_tick:
             self._last_tick = tick
             self._active_seen, self._listening_now = truth.active, None  # copied when used
-            if tick % self._heartbeat_every == 0:
-                self.traffic.record(
-                    t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist())
-                )
-            if tick % self.period_ticks == 0:
-                self._broadcast(t_s, truth)
-            for k, intruder in enumerate(self.intruders):
-                if intruder.due(tick, t_s):
-                    self._transmit_intruder(k, intruder, t_s, truth)
+            if tick % self._due_every == 0:  # else nothing is due (most ticks)
+                self._transmit_due(tick, t_s, truth)
         q = self._queue
         if q and q[0][0] <= t_s + ARRIVAL_EPS_S:  # most ticks: nothing has arrived
             self._deliver_until(t_s)
+
+    def _transmit_due(self, tick: int, t_s: float, truth: FleetState) -> None:
+        """Heartbeats, the fleet's broadcast and the intruders' transmissions due at ``tick``."""
+        if tick % self._heartbeat_every == 0:
+            self.traffic.record(t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist()))
+        if tick % self.period_ticks == 0:
+            self._broadcast(t_s, truth)
+        for k, intruder in enumerate(self.intruders):
+            if intruder.due(tick, t_s):
+                self._transmit_intruder(k, intruder, t_s, truth)
 
     @property
     def _listening(self) -> BoolArray:
@@ -322,7 +331,7 @@ class MavlinkSurveillance(Surveillance):
         rows = self.receiver.track_rows(
             t_s, self._listening, dead_reckoning=s.dead_reckoning, max_age_s=s.max_age_s
         )
-        return rows.table(self._radius_table.copy())
+        return rows.table(self._radius_table)  # read-only, shared by every table
 
     # --- transmit ---------------------------------------------------------------------
 
