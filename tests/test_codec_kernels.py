@@ -257,3 +257,37 @@ def test_an_attitude_float32_refuses_goes_to_pymavlink(bad: float) -> None:
             fast.encode(1.0, [0, 1], pos, vel, att)
         return
     assert fast.encode(1.0, [0, 1], pos, vel, att) == reference.encode(1.0, [0, 1], pos, vel, att)
+
+
+def test_link_codes_are_the_numpy_masks() -> None:
+    """channel.link_codes against the masked assignments it replaced, later rules winning."""
+    from atm_dnf.surveillance.channel import (
+        BLOCKED,
+        DELIVERED,
+        LOST,
+        NOT_LISTENING,
+        OUT_OF_RANGE,
+        link_codes,
+    )
+
+    rng = np.random.default_rng(36)
+    n = 17
+    seen: set[int] = set()
+    for _ in range(50):
+        u_loss = rng.random((n, n))
+        burst = rng.random((n, n)) < 0.1
+        far = rng.random((n, n)) < 0.1
+        mask = rng.random((n, n)) > 0.1
+        sending, listening = rng.random(n) > 0.2, rng.random(n) > 0.2
+        code = np.full((n, n), DELIVERED, dtype=np.int8)
+        code[(u_loss < 0.3) | burst] = LOST
+        code[far] = OUT_OF_RANGE
+        code[~mask] = BLOCKED
+        idle = ~(sending[:, None] & listening[None, :])
+        np.fill_diagonal(idle, True)
+        code[idle] = NOT_LISTENING
+        got = np.empty((n, n), dtype=np.int8)
+        link_codes(u_loss, 0.3, burst, far, mask, sending, listening, got)
+        np.testing.assert_array_equal(got, code)
+        seen |= set(np.unique(got).tolist())
+    assert seen == {DELIVERED, LOST, OUT_OF_RANGE, BLOCKED, NOT_LISTENING}

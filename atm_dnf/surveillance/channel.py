@@ -36,6 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from atm_dnf.scenario.model import SurveillanceSettings
 from atm_dnf.state import BoolArray, FloatArray
@@ -44,6 +45,48 @@ SURVEILLANCE_STREAM = 0x4D41564C  # spawn key of the surveillance generators ("M
 
 # Link outcome codes (LinkFate.code)
 DELIVERED, LOST, OUT_OF_RANGE, BLOCKED, NOT_LISTENING = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def link_codes(
+    u_loss: FloatArray,
+    drop_prob: float,
+    burst_drop: BoolArray,
+    out_of_range: BoolArray,
+    link_mask: BoolArray,
+    sending: BoolArray,
+    listening: BoolArray,
+    code_out: np.ndarray,
+) -> None:
+    """The fate code of every link, shape (N, N), the later rule winning: lost
+    (``u_loss < drop_prob`` or a burst drop), out of range, blocked, not listening
+    (sender silent, receiver deaf, or the sender itself).
+
+    Parameters
+    ----------
+    u_loss : ndarray, shape (N, N)
+        Uniform draws of the independent loss.
+    drop_prob : float
+        Independent loss probability.
+    burst_drop, out_of_range, link_mask : ndarray of bool, shape (N, N)
+        Burst loss this instant; beyond range; False where a link is blocked.
+    sending, listening : ndarray of bool, shape (N,)
+    code_out : ndarray of int8, shape (N, N)
+        Set to the codes.
+    """
+    n = u_loss.shape[0]
+    for j in range(n):
+        for i in range(n):
+            c = DELIVERED
+            if u_loss[j, i] < drop_prob or burst_drop[j, i]:
+                c = LOST
+            if out_of_range[j, i]:
+                c = OUT_OF_RANGE
+            if not link_mask[j, i]:
+                c = BLOCKED
+            if i == j or not (sending[j] and listening[i]):
+                c = NOT_LISTENING
+            code_out[j, i] = c
 
 
 @dataclass(frozen=True)
@@ -99,6 +142,7 @@ class ChannelModel:
         self._burst_rng = np.random.default_rng(burst)
         self._jitter_rng = np.random.default_rng(jitter)
         self._bad = np.zeros((n_agents, n_agents), dtype=bool)
+        self._no_link = np.zeros((n_agents, n_agents), dtype=bool)  # read by link_codes only
         if link_mask is None:
             link_mask = np.ones((n_agents, n_agents), dtype=bool)
         link_mask = np.asarray(link_mask, dtype=bool)
@@ -158,16 +202,21 @@ class ChannelModel:
             self._bad = (self._bad | to_bad) & ~to_good
             burst_drop = self._bad & (u_burst[1] < burst.drop_prob_bad)
         else:
-            burst_drop = np.zeros((n, n), dtype=bool)
-        lost = (u_loss < s.drop_prob) | burst_drop
-        code = np.full((n, n), DELIVERED, dtype=np.int8)
-        code[lost] = LOST
+            burst_drop = self._no_link
+        out_of_range = self._no_link
         if np.isfinite(s.range_m):
             d = np.linalg.norm(position_m[:, None, :] - position_m[None, :, :], axis=-1)
-            code[d > s.range_m] = OUT_OF_RANGE
-        code[~self.link_mask] = BLOCKED
-        idle = ~(sending[:, None] & listening[None, :])
-        np.fill_diagonal(idle, True)
-        code[idle] = NOT_LISTENING
+            out_of_range = d > s.range_m
+        code = np.empty((n, n), dtype=np.int8)
+        link_codes(
+            u_loss,
+            s.drop_prob,
+            burst_drop,
+            out_of_range,
+            self.link_mask,
+            sending,
+            listening,
+            code,
+        )
         delay = s.latency_s + s.jitter_s * u_jitter
         return LinkFate(code, delay)

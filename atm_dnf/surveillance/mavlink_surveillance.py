@@ -61,7 +61,14 @@ from atm_dnf.errors import InputError, problem
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.scenario.model import Scenario, SurveillanceSettings
 from atm_dnf.state import BoolArray, FleetState, FloatArray
-from atm_dnf.surveillance.channel import BLOCKED, DELIVERED, LOST, OUT_OF_RANGE, ChannelModel
+from atm_dnf.surveillance.channel import (
+    BLOCKED,
+    DELIVERED,
+    LOST,
+    NOT_LISTENING,
+    OUT_OF_RANGE,
+    ChannelModel,
+)
 from atm_dnf.surveillance.codec import (
     POSITION_MESSAGES,
     Broadcaster,
@@ -81,6 +88,8 @@ from atm_dnf.surveillance.traffic_log import PacketSink, TrafficLog
 
 MAX_FLEET = 199  # system ids 1..199 for the fleet; 200..255 left to other transmitters
 ARRIVAL_EPS_S = 1e-9  # [s] a copy due at t is delivered at the tick whose time is t
+_DROPPED_CODE = np.isin(np.arange(NOT_LISTENING + 1), [LOST, OUT_OF_RANGE, BLOCKED])
+_DROPPED_CODE.flags.writeable = False  # by fate code: the copy was dropped on the way
 
 
 @dataclass
@@ -343,19 +352,22 @@ class MavlinkSurveillance(Surveillance):
         if senders.size == 0:
             return
         rates = truth.body_rates()
+        if len(senders) == self.n_agents:  # everyone (the rows themselves: the same values)
+            position, velocity = truth.position_m + pos_err, truth.velocity_mps + vel_err
+            attitude = truth.orientation_rad
+        else:
+            position = truth.position_m[senders] + pos_err[senders]
+            velocity = truth.velocity_mps[senders] + vel_err[senders]
+            attitude = truth.orientation_rad[senders]
+            rates = None if rates is None else rates[senders]
         datagrams = self.broadcaster.encode(
-            t_s,
-            senders.tolist(),
-            truth.position_m[senders] + pos_err[senders],
-            truth.velocity_mps[senders] + vel_err[senders],
-            truth.orientation_rad[senders],
-            None if rates is None else rates[senders],
+            t_s, senders.tolist(), position, velocity, attitude, rates
         )
         no_jitter = self.settings.jitter_s == 0.0
         # The same copies arrive together when nothing jitters: one queue entry for all.
         decoded = self.receiver.decode_fleet(datagrams) if no_jitter else None
         code = fate.code
-        lost = (code == LOST) | (code == OUT_OF_RANGE) | (code == BLOCKED)  # (N, N)
+        lost = _DROPPED_CODE[code]  # (N, N): lost, out of range or blocked
         n_packets = np.zeros(len(code), dtype=np.int64)
         n_packets[senders] = [len(d.packets) for d in datagrams]
         self._dropped += n_packets @ lost
