@@ -291,3 +291,17 @@ def test_link_codes_are_the_numpy_masks() -> None:
         np.testing.assert_array_equal(got, code)
         seen |= set(np.unique(got).tolist())
     assert seen == {DELIVERED, LOST, OUT_OF_RANGE, BLOCKED, NOT_LISTENING}
+
+
+def test_row_sum_is_numpys_pairwise_sum_bit_for_bit() -> None:
+    """track_kernel.row_sum (the track-age sums) equals ndarray.sum(axis=1) exactly, for
+    every row length up to MAX_PAIRWISE_ROW (numpy's summation order is its own code, not
+    the platform's libm: exact on every machine)."""
+    from atm_dnf.surveillance.track_kernel import MAX_PAIRWISE_ROW, row_sum
+
+    rng = np.random.default_rng(37)
+    lengths = [*range(1, 300), 455, 513, 777, MAX_PAIRWISE_ROW]
+    for n in lengths:
+        x = rng.exponential(1.0, (3, n)) * rng.choice([0.0, 1.0, 1e-3, 1e5], (3, n))
+        got = np.array([row_sum(x, r) for r in range(3)])
+        np.testing.assert_array_equal(got, x.sum(axis=1), err_msg=f"row length {n}")

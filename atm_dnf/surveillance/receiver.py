@@ -370,7 +370,7 @@ class Receiver:
         """
         store = self.store
         shape = (store.n_receivers, store.n_slots)
-        age, counted_age = np.empty(shape), np.empty(shape)
+        age = np.empty(shape)
         valid = np.empty(shape, dtype=bool)
         pos = np.empty((*shape, 3))
         # Ages, validity and positions at t (what changes between deliveries), and the
@@ -388,10 +388,9 @@ class Receiver:
             age,
             valid,
             pos,
-            counted_age,
+            self.track_age_sum_s,
             self.track_age_samples,
         )
-        self.track_age_sum_s += counted_age.sum(axis=1)
         orient, speed, velocity = store.derived()  # cached per stored report
         if expired_any:  # some track valid before is not now
             expired = self._prev_valid & ~valid & listening[:, None]

@@ -26,6 +26,67 @@ from numba import njit
 
 from atm_dnf.state import BoolArray, FloatArray
 
+PAIRWISE_BLOCK = 128  # numpy's pairwise summation: blocks of this size, 8 accumulators
+
+
+@njit(cache=True)
+def _block_sum(a: FloatArray, r: int, start: int, n: int) -> float:
+    """numpy's pairwise sum of ``a[r, start:start + n]`` for ``n <= PAIRWISE_BLOCK``."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[r, start + i]
+        return res
+    acc = np.empty(8)
+    for j in range(8):
+        acc[j] = a[r, start + j]
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            acc[j] += a[r, start + i + j]
+        i += 8
+    res = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    while i < n:
+        res += a[r, start + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _split(n: int) -> int:
+    half = n // 2
+    return half - half % 8
+
+
+@njit(cache=True)
+def _sum_2(a: FloatArray, r: int, start: int, n: int) -> float:
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, r, start, n)
+    h = _split(n)
+    return _block_sum(a, r, start, h) + _block_sum(a, r, start + h, n - h)
+
+
+@njit(cache=True)
+def _sum_3(a: FloatArray, r: int, start: int, n: int) -> float:
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, r, start, n)
+    h = _split(n)
+    return _sum_2(a, r, start, h) + _sum_2(a, r, start + h, n - h)
+
+
+@njit(cache=True)
+def row_sum(a: FloatArray, r: int) -> float:
+    """``a.sum(axis=1)[r]`` of a C-contiguous (R, S) array, numpy's pairwise order (its
+    recursion unrolled: exact for S up to ``MAX_PAIRWISE_ROW``)."""
+    n = a.shape[1]
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, r, 0, n)
+    h = _split(n)
+    return _sum_3(a, r, 0, h) + _sum_3(a, r, h, n - h)
+
+
+MAX_PAIRWISE_ROW = 8 * PAIRWISE_BLOCK  # [slots] row_sum's exact range (a store has <= 455)
+
 
 @njit(cache=True)
 def track_arrays(
@@ -41,7 +102,7 @@ def track_arrays(
     age_out: FloatArray,
     valid_out: BoolArray,
     position_out: FloatArray,
-    counted_age_out: FloatArray,
+    age_sum_s: FloatArray,
     samples: np.ndarray,
 ) -> bool:
     """Ages, validity and (dead-reckoned) positions of R x S tracks at ``t_s`` [s].
@@ -68,8 +129,9 @@ def track_arrays(
         Set to: ``age <= age_limit_s`` and usable.
     position_out : ndarray, shape (R, S, 3)
         Set to: the track positions [m].
-    counted_age_out : ndarray, shape (R, S)
-        Set to: the age where valid, else 0 [s] (the caller sums its rows).
+    age_sum_s : ndarray, shape (R,)
+        Incremented by the sum of each receiver's valid track ages [s] (numpy's
+        ``sum(axis=1)`` of the ages where valid, else 0: its pairwise order, :func:`row_sum`).
     samples : ndarray of int64, shape (R,)
         Incremented by the number of valid tracks of each receiver.
 
@@ -80,6 +142,7 @@ def track_arrays(
     """
     expired = False
     n_rx, n_slots = t_position_s.shape
+    counted = np.empty((1, n_slots))  # [s] this receiver's ages where valid, else 0
     for r in range(n_rx):
         count = 0
         for s in range(n_slots):
@@ -89,10 +152,10 @@ def track_arrays(
             age_out[r, s] = age
             valid_out[r, s] = ok
             if ok:
-                counted_age_out[r, s] = age
+                counted[0, s] = age
                 count += 1
             else:
-                counted_age_out[r, s] = 0.0
+                counted[0, s] = 0.0
             if prev_valid[r, s] and not ok:
                 expired = True
             if dead_reckoning:
@@ -103,6 +166,7 @@ def track_arrays(
                 for c in range(3):
                     position_out[r, s, c] = position_m[r, s, c]
         samples[r] += count
+        age_sum_s[r] += row_sum(counted, 0)
     return expired
 
 
