@@ -65,6 +65,7 @@ from atm_dnf.surveillance.geodesy_kernel import (
     decoded_fields,
     gpi_fields,
     ground_speed,
+    inverse_next,
     inverse_residual,
     inverse_start,
     inverse_step,
@@ -206,15 +207,19 @@ def ned_to_geodetic(
     ned = np.ascontiguousarray(ned_m, dtype=float)
     m = len(ned)
     h = frame.h0_m - ned[:, 2]
-    lat = np.full(m, frame.lat0_deg)
-    lon = np.full(m, frame.lon0_deg)
-    res = ned[:, :2].copy()
+    lat, lon, res = np.empty(m), np.empty(m), np.empty((m, 2))
     w, n_cos, offset = np.empty(m), np.empty(m), np.empty((m, 3))
     # compiled passes (geodesy_kernel); w ** 3 and the rotation stay numpy's (their bits)
-    inverse_start(lat, w, n_cos)
-    for _ in range(INVERSE_MAX_STEPS):
-        inverse_step(res, w**3, n_cos, maps.origin, lat, lon, w, offset)
-        if inverse_residual(ned, maps.rotate(offset), res, INVERSE_TOL_M):
+    inverse_start(ned, frame.lat0_deg, frame.lon0_deg, lat, lon, res, w, n_cos)
+    inverse_step(res, w**3, n_cos, maps.origin, lat, lon, w, offset)
+    for step in range(INVERSE_MAX_STEPS):
+        mapped = maps.rotate(offset)
+        if step == INVERSE_MAX_STEPS - 1:  # no step left: converged now, or never
+            if inverse_residual(ned, mapped, res, INVERSE_TOL_M):
+                return lat, lon, h
+            break
+        origin = maps.origin
+        if inverse_next(ned, mapped, INVERSE_TOL_M, res, w**3, n_cos, origin, lat, lon, w, offset):
             return lat, lon, h
     return frame.ned_to_geodetic(ned)
 

@@ -44,13 +44,26 @@ I16_LO, I16_HI = -32768.0, 32767.0
 
 
 @njit(cache=True)
-def inverse_start(lat_deg: FloatArray, w: FloatArray, n_cos: FloatArray) -> None:
-    """First Jacobian terms at the start latitudes, shape (M,) each.
+def inverse_start(
+    ned: FloatArray,
+    lat0_deg: float,
+    lon0_deg: float,
+    lat_deg: FloatArray,
+    lon_deg: FloatArray,
+    res: FloatArray,
+    w: FloatArray,
+    n_cos: FloatArray,
+) -> None:
+    """The inverse's start at the frame origin, shape (M,) each.
 
-    Sets ``w = sqrt(1 - e2 sin^2(lat))`` and ``n_cos = a / w * cos(lat)`` [m / rad].
+    Sets ``lat, lon`` to the origin's [deg], ``res`` (M, 2) to the north and east of
+    ``ned`` (M, 3) [m], ``w = sqrt(1 - e2 sin^2(lat))`` and ``n_cos = a / w * cos(lat)``
+    [m / rad].
     """
     for i in range(lat_deg.shape[0]):
-        lat_r = lat_deg[i] * RAD_PER_DEG
+        lat_deg[i], lon_deg[i] = lat0_deg, lon0_deg
+        res[i, 0], res[i, 1] = ned[i, 0], ned[i, 1]
+        lat_r = lat0_deg * RAD_PER_DEG
         s = math.sin(lat_r)
         w[i] = math.sqrt(1.0 - WGS84_E2 * s * s)
         n_cos[i] = WGS84_A_M / w[i] * math.cos(lat_r)
@@ -99,6 +112,28 @@ def inverse_step(
         offset_out[i, 0] = n_cos[i] * math.cos(lon_r) - origin[0]
         offset_out[i, 1] = n_cos[i] * math.sin(lon_r) - origin[1]
         offset_out[i, 2] = n * (1.0 - WGS84_E2) * s - origin[2]
+
+
+@njit(cache=True)
+def inverse_next(
+    ned: FloatArray,
+    mapped: FloatArray,
+    tol: float,
+    res: FloatArray,
+    w_cubed: FloatArray,
+    n_cos: FloatArray,
+    origin: FloatArray,
+    lat_deg: FloatArray,
+    lon_deg: FloatArray,
+    w: FloatArray,
+    offset_out: FloatArray,
+) -> bool:
+    """:func:`inverse_residual` of the previous step, then, unless it has converged (True),
+    :func:`inverse_step` (the arguments of the two)."""
+    if inverse_residual(ned, mapped, res, tol):
+        return True
+    inverse_step(res, w_cubed, n_cos, origin, lat_deg, lon_deg, w, offset_out)
+    return False
 
 
 @njit(cache=True)

@@ -80,6 +80,8 @@ class HeartbeatBeacon:
         self.packs_as_arrays = key is None
         self._arrays = PacketArrays(common.MAVLink_heartbeat_message)
         self._columns = {n: getattr(self._message, n) for n in self._arrays.dtype.names or ()}
+        # the same payload for everyone, filled once (None: struct would refuse it)
+        self._payloads = self._arrays.payloads(self._columns, len(self._identities))
         self._links = [
             SecureMAVLink(
                 ident.system_id,
@@ -98,7 +100,12 @@ class HeartbeatBeacon:
             links = [self._links[k] for k in index]
             seq = [link.seq for link in links]
             sysid = [self._identities[k].system_id for k in index]
-            packets = self._arrays.pack(self._columns, seq, sysid, COMPONENT_ID)
+            payloads = self._payloads
+            packets = (
+                None
+                if payloads is None
+                else self._arrays.frame(payloads[: len(index)], seq, sysid, COMPONENT_ID)
+            )
             if packets is not None:
                 for link, s in zip(links, seq, strict=True):
                     link.seq = (s + 1) % 256
