@@ -166,7 +166,7 @@ def _read_one(
         return -1
     for i in range(size):
         payload[row, i] = blob[a + HEADER_BYTES + i] if i < plen else 0
-    return np.int64(blob[a + 5])
+    return int(blob[a + 5])
 
 
 @njit(cache=True)

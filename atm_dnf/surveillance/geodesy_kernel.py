@@ -444,13 +444,13 @@ def fleet_adsb(
         row = pos[i]
         f = np.int64(row["flags"])
         heading = np.int64(row["heading"])
-        lat, lon = np.int64(row["lat"]), np.int64(row["lon"])
+        lat, lon = int(row["lat"]), int(row["lon"])
         ok_type = (f & need_position) == need_position and (
             (f & heading_valid) == 0 or 0 <= heading < 36000
         )
         if not (ok_type and _dege7_valid(lat, lon)):
             return False
-        _offset_row(lat, lon, np.int64(row["altitude"]), origin, h0_m, i, offset_out, down_out)
+        _offset_row(lat, lon, int(row["altitude"]), origin, h0_m, i, offset_out, down_out)
         hor = np.int64(row["hor_velocity"])
         speed = hor / CMPS_PER_MPS if (f & need_velocity) == need_velocity else 0.0
         course = _cdeg_to_azimuth(float(heading))
@@ -484,10 +484,10 @@ def fleet_gpi(
     for i in range(pos.shape[0]):
         row = pos[i]
         hdg = np.int64(row["hdg"])
-        lat, lon = np.int64(row["lat"]), np.int64(row["lon"])
+        lat, lon = int(row["lat"]), int(row["lon"])
         if not ((hdg == 65535 or 0 <= hdg < 36000) and _dege7_valid(lat, lon)):
             return False
-        _offset_row(lat, lon, np.int64(row["alt"]), origin, h0_m, i, offset_out, down_out)
+        _offset_row(lat, lon, int(row["alt"]), origin, h0_m, i, offset_out, down_out)
         velocity_out[i, 0] = np.int64(row["vx"]) / CMPS_PER_MPS
         velocity_out[i, 1] = np.int64(row["vy"]) / CMPS_PER_MPS
         velocity_out[i, 2] = np.int64(row["vz"]) / CMPS_PER_MPS
