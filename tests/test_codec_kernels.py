@@ -305,3 +305,44 @@ def test_row_sum_is_numpys_pairwise_sum_bit_for_bit() -> None:
         x = rng.exponential(1.0, (3, n)) * rng.choice([0.0, 1.0, 1e-3, 1e5], (3, n))
         got = np.array([row_sum(x, r) for r in range(3)])
         np.testing.assert_array_equal(got, x.sum(axis=1), err_msg=f"row length {n}")
+
+
+def test_fleet_slot_tables_are_the_lookups() -> None:
+    """ReportStore.fleet_slots (the fleet check's table) equals fleet_slot / expected_icao
+    for every system id, -1 outside the fleet."""
+    store = ReportStore([3, 7, 1, 199], range(4), n_foreign=1)
+    ids = np.arange(256)
+    slots, icao = store.fleet_slots(ids)
+    for sid in range(256):
+        k = store.fleet_slot(sid)
+        assert slots[sid] == (-1 if k is None else k)
+        assert icao[sid] == (-1 if k is None else store.expected_icao(sid))
+
+
+def test_track_tables_share_one_read_only_radius_table() -> None:
+    """The radius table handed to every planner tick is the same read-only array (no copy
+    per tick): a consumer cannot change the next tick's radii."""
+    from atm_dnf.scenario.model import SurveillanceSettings
+    from atm_dnf.state import FleetState
+    from atm_dnf.surveillance.mavlink_surveillance import MavlinkSurveillance
+
+    radius = np.array([50.0, 60.0, 70.0])
+    sv = MavlinkSurveillance(
+        SurveillanceSettings(kind="mavlink"),
+        agent_ids=["A", "B", "C"],
+        radius_m=radius,
+        frame=FRAME,
+        physics_hz=120,
+    )
+    truth = FleetState(
+        np.array([[0.0, 0.0, 0.0], [500.0, 0.0, 0.0], [0.0, 500.0, 0.0]]),
+        np.zeros((3, 3)),
+        np.full(3, 30.0),
+    )
+    sv.reset(truth, 0.0)
+    first, second = sv.tracks(0.0), sv.tracks(0.1)
+    assert first.radius_m is second.radius_m
+    assert not first.radius_m.flags.writeable
+    np.testing.assert_array_equal(first.radius_m, np.broadcast_to(radius, (3, 3)))
+    with pytest.raises(ValueError):
+        first.radius_m[0, 0] = 1.0
