@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,7 +61,14 @@ from atm_dnf.errors import InputError, problem
 from atm_dnf.geodesy import LocalFrame
 from atm_dnf.scenario.model import Scenario, SurveillanceSettings
 from atm_dnf.state import BoolArray, FleetState, FloatArray
-from atm_dnf.surveillance.channel import BLOCKED, DELIVERED, LOST, OUT_OF_RANGE, ChannelModel
+from atm_dnf.surveillance.channel import (
+    BLOCKED,
+    DELIVERED,
+    LOST,
+    NOT_LISTENING,
+    OUT_OF_RANGE,
+    ChannelModel,
+)
 from atm_dnf.surveillance.codec import (
     POSITION_MESSAGES,
     Broadcaster,
@@ -80,6 +88,8 @@ from atm_dnf.surveillance.traffic_log import PacketSink, TrafficLog
 
 MAX_FLEET = 199  # system ids 1..199 for the fleet; 200..255 left to other transmitters
 ARRIVAL_EPS_S = 1e-9  # [s] a copy due at t is delivered at the tick whose time is t
+_DROPPED_CODE = np.isin(np.arange(NOT_LISTENING + 1), [LOST, OUT_OF_RANGE, BLOCKED])
+_DROPPED_CODE.flags.writeable = False  # by fate code: the copy was dropped on the way
 
 
 @dataclass
@@ -200,6 +210,7 @@ class MavlinkSurveillance(Surveillance):
             ],
             (n, n + self.n_foreign),
         ).copy()
+        self._radius_table.flags.writeable = False
         self._init_state()
 
     @classmethod
@@ -257,6 +268,10 @@ class MavlinkSurveillance(Surveillance):
             )
             for spec in s.intruders
         ]
+        # divides every period: a tick it does not divide is a multiple of none (nothing due)
+        self._due_every = math.gcd(
+            self._heartbeat_every, self.period_ticks, *(i.period_ticks for i in self.intruders)
+        )
         self.store = ReportStore(
             [ident.system_id for ident in self.identities], range(n), self.n_foreign
         )
@@ -294,18 +309,21 @@ class MavlinkSurveillance(Surveillance):
         if tick != self._last_tick:
             self._last_tick = tick
             self._active_seen, self._listening_now = truth.active, None  # copied when used
-            if tick % self._heartbeat_every == 0:
-                self.traffic.record(
-                    t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist())
-                )
-            if tick % self.period_ticks == 0:
-                self._broadcast(t_s, truth)
-            for k, intruder in enumerate(self.intruders):
-                if intruder.due(tick, t_s):
-                    self._transmit_intruder(k, intruder, t_s, truth)
+            if tick % self._due_every == 0:  # else nothing is due (most ticks)
+                self._transmit_due(tick, t_s, truth)
         q = self._queue
         if q and q[0][0] <= t_s + ARRIVAL_EPS_S:  # most ticks: nothing has arrived
             self._deliver_until(t_s)
+
+    def _transmit_due(self, tick: int, t_s: float, truth: FleetState) -> None:
+        """Heartbeats, the fleet's broadcast and the intruders' transmissions due at ``tick``."""
+        if tick % self._heartbeat_every == 0:
+            self.traffic.record(t_s, self.beacon.encode(t_s, np.flatnonzero(truth.active).tolist()))
+        if tick % self.period_ticks == 0:
+            self._broadcast(t_s, truth)
+        for k, intruder in enumerate(self.intruders):
+            if intruder.due(tick, t_s):
+                self._transmit_intruder(k, intruder, t_s, truth)
 
     @property
     def _listening(self) -> BoolArray:
@@ -322,7 +340,7 @@ class MavlinkSurveillance(Surveillance):
         rows = self.receiver.track_rows(
             t_s, self._listening, dead_reckoning=s.dead_reckoning, max_age_s=s.max_age_s
         )
-        return rows.table(self._radius_table.copy())
+        return rows.table(self._radius_table)  # read-only, shared by every table
 
     # --- transmit ---------------------------------------------------------------------
 
@@ -334,19 +352,22 @@ class MavlinkSurveillance(Surveillance):
         if senders.size == 0:
             return
         rates = truth.body_rates()
+        if len(senders) == self.n_agents:  # everyone (the rows themselves: the same values)
+            position, velocity = truth.position_m + pos_err, truth.velocity_mps + vel_err
+            attitude = truth.orientation_rad
+        else:
+            position = truth.position_m[senders] + pos_err[senders]
+            velocity = truth.velocity_mps[senders] + vel_err[senders]
+            attitude = truth.orientation_rad[senders]
+            rates = None if rates is None else rates[senders]
         datagrams = self.broadcaster.encode(
-            t_s,
-            senders.tolist(),
-            truth.position_m[senders] + pos_err[senders],
-            truth.velocity_mps[senders] + vel_err[senders],
-            truth.orientation_rad[senders],
-            None if rates is None else rates[senders],
+            t_s, senders.tolist(), position, velocity, attitude, rates
         )
         no_jitter = self.settings.jitter_s == 0.0
         # The same copies arrive together when nothing jitters: one queue entry for all.
         decoded = self.receiver.decode_fleet(datagrams) if no_jitter else None
         code = fate.code
-        lost = (code == LOST) | (code == OUT_OF_RANGE) | (code == BLOCKED)  # (N, N)
+        lost = _DROPPED_CODE[code]  # (N, N): lost, out of range or blocked
         n_packets = np.zeros(len(code), dtype=np.int64)
         n_packets[senders] = [len(d.packets) for d in datagrams]
         self._dropped += n_packets @ lost

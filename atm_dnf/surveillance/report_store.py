@@ -30,11 +30,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from atm_dnf.state import BoolArray, FloatArray, forward_unit_vector
+from atm_dnf.state import BoolArray, FloatArray
 from atm_dnf.surveillance.codec import StateUpdate
 from atm_dnf.surveillance.fields import icao_address
 from atm_dnf.surveillance.fleet_broadcast import FleetBroadcast
-from atm_dnf.surveillance.track_kernel import store_fleet_arrays
+from atm_dnf.surveillance.track_kernel import (
+    derived_directions,
+    derived_tracks,
+    store_fleet_arrays,
+)
 
 # Rejection reasons decided by the store
 OWN_ID = "own_system_id"
@@ -68,6 +72,11 @@ class ReportStore:
         self.n_receivers, self.n_slots = r, s
         self._slot_of = {sid: k for k, sid in enumerate(self.fleet_system_ids)}
         self._icao = {sid: icao_address(sid) for sid in self.fleet_system_ids}
+        # by system id 0..255: fleet slot (-1: not in the fleet) and registered ICAO address
+        self._slot_table = np.full(256, -1, dtype=np.int64)
+        self._icao_table = np.full(256, -1, dtype=np.int64)
+        for sid, k in self._slot_of.items():
+            self._slot_table[sid], self._icao_table[sid] = k, self._icao[sid]
         self.foreign_ids = np.zeros((r, self.n_foreign), dtype=np.int64)  # 0 = free slot
         self.has_position = np.zeros((r, s), dtype=bool)
         self.t_position_s = np.full((r, s), -np.inf)
@@ -246,6 +255,11 @@ class ReportStore:
         """Slot of a fleet system id (None if not in the fleet)."""
         return self._slot_of.get(system_id)
 
+    def fleet_slots(self, system_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fleet_slot` and :meth:`expected_icao` of MAVLink system ids (0..255),
+        shape (M,) each: -1 where the id is not in the fleet."""
+        return self._slot_table[system_ids], self._icao_table[system_ids]
+
     def expected_icao(self, system_id: int) -> int:
         """Registered ICAO address of a fleet system id."""
         return self._icao[system_id]
@@ -300,22 +314,19 @@ class ReportStore:
         """
         if self._derived is not None and self._derived[0] == self.version:
             return self._derived[1], self._derived[2], self._derived[3]
-        v = self.velocity_mps
-        speed = np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's own operations
-        att = self.attitude_rad
-        fwd = forward_unit_vector(att[..., 1], att[..., 2])
-        backwards = self.has_attitude & (speed > 0.0) & (np.add.reduce(fwd * v, axis=-1) < 0.0)
-        d = np.where(backwards[..., None], -v, v)
-        elevation = np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1]))
+        # two compiled passes (track_kernel) around numpy's arctan2 (its bits): the same
+        # values as the numpy expressions of the docstring's rule, element by element
+        shape = self.has_attitude.shape
+        speed, backwards = np.empty(shape), np.empty(shape, dtype=bool)
+        d, horizontal, up = np.empty((*shape, 3)), np.empty(shape), np.empty(shape)
+        att, has_att = self.attitude_rad, self.has_attitude
+        derived_directions(self.velocity_mps, att, has_att, speed, backwards, d, horizontal, up)
+        elevation = np.arctan2(up, horizontal)
         azimuth = np.arctan2(d[..., 1], d[..., 0])
-        still = speed == 0.0
-        elevation = np.where(still, np.where(self.has_attitude, att[..., 1], 0.0), elevation)
-        azimuth = np.where(still, np.where(self.has_attitude, att[..., 2], 0.0), azimuth)
-        bank = np.where(self.has_attitude, att[..., 0], 0.0)
-        orientation = np.empty(v.shape)
-        orientation[..., 0], orientation[..., 1], orientation[..., 2] = bank, elevation, azimuth
-        signed_speed = np.where(backwards, -speed, speed)
-        velocity = signed_speed[..., None] * forward_unit_vector(elevation, azimuth)
+        orientation, signed_speed, velocity = np.empty((*shape, 3)), np.empty(shape), d
+        derived_tracks(
+            speed, backwards, elevation, azimuth, att, has_att, orientation, signed_speed, velocity
+        )
         for shared in (orientation, signed_speed, velocity):  # every table of this version
             shared.flags.writeable = False
         self._derived = (self.version, orientation, signed_speed, velocity)

@@ -19,10 +19,73 @@ that build at every planner tick of lossy, latent and jittered runs).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 from atm_dnf.state import BoolArray, FloatArray
+
+PAIRWISE_BLOCK = 128  # numpy's pairwise summation: blocks of this size, 8 accumulators
+
+
+@njit(cache=True)
+def _block_sum(a: FloatArray, r: int, start: int, n: int) -> float:
+    """numpy's pairwise sum of ``a[r, start:start + n]`` for ``n <= PAIRWISE_BLOCK``."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[r, start + i]
+        return res
+    acc = np.empty(8)
+    for j in range(8):
+        acc[j] = a[r, start + j]
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            acc[j] += a[r, start + i + j]
+        i += 8
+    res = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    while i < n:
+        res += a[r, start + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _split(n: int) -> int:
+    half = n // 2
+    return half - half % 8
+
+
+@njit(cache=True)
+def _sum_2(a: FloatArray, r: int, start: int, n: int) -> float:
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, r, start, n)
+    h = _split(n)
+    return _block_sum(a, r, start, h) + _block_sum(a, r, start + h, n - h)
+
+
+@njit(cache=True)
+def _sum_3(a: FloatArray, r: int, start: int, n: int) -> float:
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, r, start, n)
+    h = _split(n)
+    return _sum_2(a, r, start, h) + _sum_2(a, r, start + h, n - h)
+
+
+@njit(cache=True)
+def row_sum(a: FloatArray, r: int) -> float:
+    """``a.sum(axis=1)[r]`` of a C-contiguous (R, S) array, numpy's pairwise order (its
+    recursion unrolled: exact for S up to ``MAX_PAIRWISE_ROW``)."""
+    n = a.shape[1]
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, r, 0, n)
+    h = _split(n)
+    return _sum_3(a, r, 0, h) + _sum_3(a, r, h, n - h)
+
+
+MAX_PAIRWISE_ROW = 8 * PAIRWISE_BLOCK  # [slots] row_sum's exact range (a store has <= 455)
 
 
 @njit(cache=True)
@@ -39,7 +102,7 @@ def track_arrays(
     age_out: FloatArray,
     valid_out: BoolArray,
     position_out: FloatArray,
-    counted_age_out: FloatArray,
+    age_sum_s: FloatArray,
     samples: np.ndarray,
 ) -> bool:
     """Ages, validity and (dead-reckoned) positions of R x S tracks at ``t_s`` [s].
@@ -66,8 +129,9 @@ def track_arrays(
         Set to: ``age <= age_limit_s`` and usable.
     position_out : ndarray, shape (R, S, 3)
         Set to: the track positions [m].
-    counted_age_out : ndarray, shape (R, S)
-        Set to: the age where valid, else 0 [s] (the caller sums its rows).
+    age_sum_s : ndarray, shape (R,)
+        Incremented by the sum of each receiver's valid track ages [s] (numpy's
+        ``sum(axis=1)`` of the ages where valid, else 0: its pairwise order, :func:`row_sum`).
     samples : ndarray of int64, shape (R,)
         Incremented by the number of valid tracks of each receiver.
 
@@ -78,6 +142,7 @@ def track_arrays(
     """
     expired = False
     n_rx, n_slots = t_position_s.shape
+    counted = np.empty((1, n_slots))  # [s] this receiver's ages where valid, else 0
     for r in range(n_rx):
         count = 0
         for s in range(n_slots):
@@ -87,10 +152,10 @@ def track_arrays(
             age_out[r, s] = age
             valid_out[r, s] = ok
             if ok:
-                counted_age_out[r, s] = age
+                counted[0, s] = age
                 count += 1
             else:
-                counted_age_out[r, s] = 0.0
+                counted[0, s] = 0.0
             if prev_valid[r, s] and not ok:
                 expired = True
             if dead_reckoning:
@@ -101,6 +166,7 @@ def track_arrays(
                 for c in range(3):
                     position_out[r, s, c] = position_m[r, s, c]
         samples[r] += count
+        age_sum_s[r] += row_sum(counted, 0)
     return expired
 
 
@@ -168,3 +234,97 @@ def store_fleet_arrays(
                 for c in range(3):
                     attitude_rad[r, k, c] = attitude_new[m, c]
     return stored_position, stored_attitude
+
+
+@njit(cache=True)
+def derived_directions(
+    velocity_mps: FloatArray,
+    attitude_rad: FloatArray,
+    has_attitude: BoolArray,
+    speed_out: FloatArray,
+    backwards_out: BoolArray,
+    direction_out: FloatArray,
+    horizontal_out: FloatArray,
+    up_out: FloatArray,
+) -> None:
+    """First pass of :meth:`~atm_dnf.surveillance.report_store.ReportStore.derived`, (R, S).
+
+    Parameters
+    ----------
+    velocity_mps, attitude_rad : ndarray, shape (R, S, 3)
+        Reported velocity [m/s] and (bank, elevation, azimuth) [rad].
+    has_attitude : ndarray of bool, shape (R, S)
+    speed_out : ndarray, shape (R, S)
+        Set to: ``|v|`` [m/s] (``sqrt((vx vx + vy vy) + vz vz)``, numpy's reduce).
+    backwards_out : ndarray of bool, shape (R, S)
+        Set to: the attitude's forward axis points against a non-zero v.
+    direction_out : ndarray, shape (R, S, 3)
+        Set to: v, or -v where backwards.
+    horizontal_out, up_out : ndarray, shape (R, S)
+        Set to: ``hypot(d_n, d_e)`` and ``-d_d`` of that direction (the caller's
+        ``arctan2`` arguments).
+    """
+    n_rx, n_slots = has_attitude.shape
+    for r in range(n_rx):
+        for s in range(n_slots):
+            v0, v1, v2 = velocity_mps[r, s, 0], velocity_mps[r, s, 1], velocity_mps[r, s, 2]
+            speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            el, az = attitude_rad[r, s, 1], attitude_rad[r, s, 2]
+            ce = math.cos(el)
+            along = math.cos(az) * ce * v0 + math.sin(az) * ce * v1 + -math.sin(el) * v2
+            back = has_attitude[r, s] and speed > 0.0 and along < 0.0
+            if back:
+                v0, v1, v2 = -v0, -v1, -v2
+            speed_out[r, s] = speed
+            backwards_out[r, s] = back
+            direction_out[r, s, 0] = v0
+            direction_out[r, s, 1] = v1
+            direction_out[r, s, 2] = v2
+            horizontal_out[r, s] = math.hypot(v0, v1)
+            up_out[r, s] = -v2
+
+
+@njit(cache=True)
+def derived_tracks(
+    speed: FloatArray,
+    backwards: BoolArray,
+    elevation: FloatArray,
+    azimuth: FloatArray,
+    attitude_rad: FloatArray,
+    has_attitude: BoolArray,
+    orientation_out: FloatArray,
+    signed_speed_out: FloatArray,
+    velocity_out: FloatArray,
+) -> None:
+    """Second pass of ``ReportStore.derived``: angles, signed speed and velocity, (R, S).
+
+    Parameters
+    ----------
+    speed, elevation, azimuth : ndarray, shape (R, S)
+        ``|v|`` and the angles of the direction (``arctan2`` of the first pass's outputs).
+    backwards, has_attitude : ndarray of bool, shape (R, S)
+    attitude_rad : ndarray, shape (R, S, 3)
+    orientation_out : ndarray, shape (R, S, 3)
+        Set to: (bank, elevation, azimuth) [rad]; the attitude's angles where v = 0.
+    signed_speed_out : ndarray, shape (R, S)
+        Set to: ``-|v|`` where backwards, else ``|v|`` [m/s].
+    velocity_out : ndarray, shape (R, S, 3)
+        Set to: ``signed_speed * J(elevation, azimuth)`` [m/s].
+    """
+    n_rx, n_slots = speed.shape
+    for r in range(n_rx):
+        for s in range(n_slots):
+            has = has_attitude[r, s]
+            el, az = elevation[r, s], azimuth[r, s]
+            if speed[r, s] == 0.0:
+                el = attitude_rad[r, s, 1] if has else 0.0
+                az = attitude_rad[r, s, 2] if has else 0.0
+            orientation_out[r, s, 0] = attitude_rad[r, s, 0] if has else 0.0
+            orientation_out[r, s, 1] = el
+            orientation_out[r, s, 2] = az
+            signed = -speed[r, s] if backwards[r, s] else speed[r, s]
+            signed_speed_out[r, s] = signed
+            ce = math.cos(el)
+            velocity_out[r, s, 0] = signed * (math.cos(az) * ce)
+            velocity_out[r, s, 1] = signed * (math.sin(az) * ce)
+            velocity_out[r, s, 2] = signed * -math.sin(el)
