@@ -143,3 +143,19 @@ def test_the_system_backend_is_refused_for_position_feedback(
     for lines in ('autopilot_backend = "python"\n', ""):
         accepted = _scenario_file(tmp_path, lines, "accepted.toml")
         assert _validate(accepted, capsys)[0] == 0
+
+
+def test_a_study_sweeps_the_backend_like_any_key(tmp_path: Path) -> None:
+    from atm_dnf.batch import load_study
+
+    study = tmp_path / "backends.toml"
+    study.write_text(
+        'schema_version = 1\nname = "backends"\n'
+        f'[[scenarios]]\nfile = "{HEADON.as_posix()}"\n\n'
+        '[grid]\n"simulation.autopilot_backend" = ["jsbsim", "python"]\n',
+        encoding="utf-8",
+    )
+    runs = load_study(study).runs
+    backends = sorted(r.scenario.simulation.autopilot_backend for r in runs)
+    assert backends == ["jsbsim", "python"]
+    assert len({r.run_id for r in runs}) == 2  # two distinct runs
